@@ -1,0 +1,52 @@
+"""The bank of structure learners, behind one interface (see ``base.Learner``).
+
+Names map to classes in the manner of Stable-Baselines3's policy aliases. Entries are
+``module:Class`` strings imported on first use, so that listing the bank does not import torch.
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from ..errors import InputError
+from .base import FitInfo, Learner, NotConvergedWarning, check_data
+
+ALIASES: dict[str, str] = {
+    "notears-linear": "notears:NotearsLinear",
+    "notears-lasso": "notears:NotearsLasso",
+    "notears-mixed": "notears:NotearsMixed",
+    "notears-mlp": "nonlinear:NotearsMLP",
+    "golem-ev": "golem:GolemEV",
+    "golem-nv": "golem:GolemNV",
+    "dagma-linear": "dagma:DagmaLinear",
+    "sortnregress": "baselines:SortnRegress",
+    "r2-sortnregress": "baselines:R2SortnRegress",
+    "empty": "baselines:Empty",
+    "random": "baselines:RandomDAG",
+}
+
+
+def names() -> list[str]:
+    """Every learner name in the bank."""
+    return list(ALIASES)
+
+
+def learner_class(name: str) -> type[Learner]:
+    """The class behind a learner name; an unknown name is an InputError listing the known ones."""
+    if name not in ALIASES:
+        raise InputError(f"unknown learner {name!r}; expected one of: {', '.join(ALIASES)}")
+    module, _, cls = ALIASES[name].partition(":")
+    return getattr(importlib.import_module(f"{__name__}.{module}"), cls)
+
+
+def get(name: str, **params: Any) -> Learner:
+    """A learner by name, with parameters; an unknown parameter is an InputError."""
+    cls = learner_class(name)
+    known = cls.param_defaults()
+    for key in params:
+        if key not in known:
+            raise InputError(f"learner {name!r} has no parameter {key!r}; expected one of: {', '.join(known)}")
+    return cls(**params)
+
+
+__all__ = ["ALIASES", "FitInfo", "Learner", "NotConvergedWarning", "check_data", "get", "learner_class", "names"]

@@ -1,0 +1,204 @@
+"""The learner interface, in the scikit-learn manner.
+
+A learner takes its parameters in ``__init__`` (validated there), ``fit(X)`` returns ``self``,
+and learned state ends in ``_``: ``weights_`` (d x d, rows causes, columns effects),
+``adjacency_`` (0/1), ``graph_`` (networkx DiGraph on the column names), ``info_`` (FitInfo).
+
+Subclasses implement ``_solve(X, allowed) -> (W, FitInfo)`` on one centred-or-not float array,
+and may override ``_solve_many`` to fit a batch of same-shape problems at once (``fit_many``).
+"""
+from __future__ import annotations
+
+import copy
+import inspect
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from typing import Any, ClassVar, Sequence
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+
+from ..errors import InputError
+
+Edge = tuple[str, str]
+
+
+@dataclass
+class FitInfo:
+    """What a fit reports about itself: iterations, final acyclicity h(W), convergence, time."""
+
+    iterations: int = 0
+    h: float = 0.0
+    converged: bool = True
+    seconds: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict, for result rows."""
+        return asdict(self)
+
+
+class NotConvergedWarning(UserWarning):
+    """A fit stopped before meeting its tolerance; ``info_.converged`` is False."""
+
+
+def check_data(X: Any, name: str = "X") -> tuple[np.ndarray, list[str]]:
+    """Turn a DataFrame or array into a float64 array and column names, or raise InputError.
+
+    Rejected, each with one line: non-numeric columns, NaN or infinite values, fewer than two
+    rows, and fewer than one column. Columns whose name starts with ``_`` (such as the ``_do``
+    intervention mark) are dropped first.
+    """
+    if isinstance(X, pd.DataFrame):
+        X = X[[c for c in X.columns if not str(c).startswith("_")]]
+        bad = [str(c) for c in X.columns if not pd.api.types.is_numeric_dtype(X[c])
+               and not pd.api.types.is_bool_dtype(X[c])]
+        if bad:
+            raise InputError(f"{name}: column {bad[0]!r} is not numeric")
+        columns = [str(c) for c in X.columns]
+        arr = X.to_numpy(dtype=np.float64)
+    else:
+        try:
+            arr = np.asarray(X, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(f"{name}: expected a numeric array or DataFrame") from None
+        if arr.ndim != 2:
+            raise InputError(f"{name}: expected a 2-D array, got {arr.ndim}-D")
+        columns = [f"X{i}" for i in range(arr.shape[1])]
+    if arr.shape[1] < 1:
+        raise InputError(f"{name}: no columns")
+    if arr.shape[0] < 2:
+        raise InputError(f"{name}: {arr.shape[0]} row(s); at least 2 are needed")
+    if not np.isfinite(arr).all():
+        raise InputError(f"{name}: contains NaN or infinite values")
+    return arr, columns
+
+
+class Learner:
+    """Base class of every structure learner in the bank."""
+
+    name: ClassVar[str] = ""
+    description: ClassVar[str] = ""
+    # Whether repeated fits on the same data give the same result (restarts are then repeats).
+    deterministic: ClassVar[bool] = True
+    # Whether a constant column is a data error (it is for score-based learners that divide by
+    # its variance; the paper's tiny samples often have one, so most learners accept it).
+    rejects_constant: ClassVar[bool] = False
+
+    def __init__(self, *, w_threshold: float = 0.3, standardize: bool = False,
+                 forbidden_edges: Sequence[Edge] | None = None,
+                 required_edges: Sequence[Edge] | None = None) -> None:
+        self.w_threshold = w_threshold
+        self.standardize = standardize
+        self.forbidden_edges = list(forbidden_edges or [])
+        self.required_edges = list(required_edges or [])
+        if w_threshold < 0:
+            raise InputError(f"{self.name}: w_threshold must be >= 0, got {w_threshold}")
+
+    # -- parameters, as scikit-learn does them -------------------------------------------
+    @classmethod
+    def param_defaults(cls) -> dict[str, Any]:
+        """Every constructor parameter and its default, across the class hierarchy."""
+        out: dict[str, Any] = {}
+        for klass in reversed(cls.__mro__):
+            init = klass.__dict__.get("__init__")
+            if init is None or klass is object:
+                continue
+            for p in inspect.signature(init).parameters.values():
+                if p.kind is p.KEYWORD_ONLY:
+                    out[p.name] = p.default
+        return out
+
+    def get_params(self) -> dict[str, Any]:
+        """The current parameters, by name."""
+        return {k: getattr(self, k) for k in self.param_defaults()}
+
+    def __repr__(self) -> str:
+        changed = {k: v for k, v in self.get_params().items() if v != self.param_defaults()[k]}
+        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in changed.items())})"
+
+    # -- fitting --------------------------------------------------------------------------
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        """Estimate W from one data array; ``allowed[i, j]`` is False where i -> j is barred."""
+        raise NotImplementedError
+
+    def _solve_many(self, Xs: list[np.ndarray], allowed: np.ndarray) -> list[tuple[np.ndarray, FitInfo]]:
+        """Estimate W for many same-shape arrays; by default one at a time."""
+        return [self._solve(X, allowed) for X in Xs]
+
+    def _allowed(self, columns: list[str]) -> np.ndarray:
+        """The d x d mask of edges the optimiser may use: no self-loops, no forbidden edges."""
+        index = {c: i for i, c in enumerate(columns)}
+        allowed = ~np.eye(len(columns), dtype=bool)
+        for kind, edges in (("forbidden_edges", self.forbidden_edges),
+                            ("required_edges", self.required_edges)):
+            for a, b in edges:
+                if a not in index or b not in index:
+                    raise InputError(f"{self.name}: {kind} names {a!r}->{b!r}, not a column of {columns}")
+        for a, b in self.forbidden_edges:
+            allowed[index[a], index[b]] = False
+        return allowed
+
+    def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
+        arr, columns = check_data(X)
+        sd = arr.std(axis=0)
+        if self.rejects_constant and np.any(sd == 0):
+            raise InputError(f"X: column {columns[int(np.argmax(sd == 0))]!r} is constant")
+        if self.standardize:
+            arr = (arr - arr.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
+        return arr, columns
+
+    def _finish(self, W: np.ndarray, info: FitInfo, columns: list[str]) -> "Learner":
+        """Set the learned attributes from W: threshold, apply required edges, build the graph."""
+        fitted = copy.copy(self)
+        W = np.asarray(W, dtype=np.float64)
+        adjacency = (np.abs(W) > self.w_threshold).astype(np.int8)
+        index = {c: i for i, c in enumerate(columns)}
+        for a, b in self.required_edges:
+            adjacency[index[a], index[b]] = 1
+        np.fill_diagonal(adjacency, 0)
+        fitted.weights_ = W
+        fitted.adjacency_ = adjacency
+        fitted.columns_ = list(columns)
+        fitted.info_ = info
+        graph = nx.DiGraph()
+        graph.add_nodes_from(columns)
+        for i, j in zip(*np.nonzero(adjacency)):
+            graph.add_edge(columns[i], columns[j], weight=float(W[i, j]))
+        fitted.graph_ = graph
+        if not info.converged:
+            warnings.warn(f"{self.name} did not converge (h={info.h:.2e} after {info.iterations} iterations)",
+                          NotConvergedWarning, stacklevel=3)
+        return fitted
+
+    def fit(self, X: Any) -> "Learner":
+        """Learn a graph from X (rows samples, columns variables) and return self."""
+        arr, columns = self._prepare(X)
+        start = time.perf_counter()
+        W, info = self._solve(arr, self._allowed(columns))
+        info.seconds = time.perf_counter() - start
+        fitted = self._finish(W, info, columns)
+        self.__dict__.update(fitted.__dict__)
+        return self
+
+    def fit_many(self, Xs: Sequence[Any]) -> list["Learner"]:
+        """Fit many datasets of one shape at once; returns one fitted copy per dataset, in order.
+
+        ``info_.seconds`` of each copy is the batch's time divided by its size.
+        """
+        if not Xs:
+            return []
+        prepared = [self._prepare(X) for X in Xs]
+        columns = prepared[0][1]
+        shapes = {p[0].shape for p in prepared}
+        if len(shapes) > 1:
+            raise InputError(f"{self.name}.fit_many: datasets differ in shape: {sorted(shapes)}")
+        start = time.perf_counter()
+        results = self._solve_many([p[0] for p in prepared], self._allowed(columns))
+        per_fit = (time.perf_counter() - start) / len(Xs)
+        out = []
+        for (W, info), (_, cols) in zip(results, prepared):
+            info.seconds = per_fit
+            out.append(self._finish(W, info, cols))
+        return out
