@@ -1,0 +1,520 @@
+"""The universe registry: small causal worlds described by TOML files in ``universes/``.
+
+A universe file gives a name, a description, the paper figure it reproduces (if any), default
+parameters, and its variables. Each variable has a ``kind`` (binary, categorical or continuous),
+``levels`` or a root ``distribution``, may be ``hidden``, and, unless it is a root, a
+``mechanism`` from a fixed set:
+
+=================  ===========================================================  ==========
+mechanism kind     value                                                        outcome
+=================  ===========================================================  ==========
+copy, not          the single parent, or 1 - parent                             binary
+and, or, xor       logical function of binary parents                           binary
+threshold          1[w . parents + bias > threshold]                            binary
+logistic           Bernoulli(sigmoid(w . parents + bias))                       binary
+linear-gaussian    w . parents + bias + noise (std ``noise``, or a distribution) continuous
+=================  ===========================================================  ==========
+
+Binary outcomes take ``flip``: the probability the value is inverted. The true DAG is derived
+from the mechanisms' parents and is never written twice. A string ``"$name"`` in a field is
+replaced by the parameter ``name``. Families whose variable list depends on their parameters
+(``paper-scaling``, ``er-linear``) and real data (``sachs``) name a builder in ``family``.
+"""
+from __future__ import annotations
+
+import functools
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+
+from . import data
+from .errors import InputError
+
+KINDS = ("binary", "categorical", "continuous")
+LOGIC: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "copy": lambda P: P[:, 0],
+    "not": lambda P: 1 - P[:, 0],
+    "and": lambda P: P.all(axis=1),
+    "or": lambda P: P.any(axis=1),
+    "xor": lambda P: P.sum(axis=1) % 2,
+}
+SCORED = ("threshold", "logistic", "linear-gaussian")
+MECHANISMS = (*LOGIC, *SCORED)
+DISTRIBUTIONS: dict[str, Callable[..., np.ndarray]] = {
+    "uniform": lambda r, n, low=0.0, high=1.0: r.uniform(low, high, n),
+    "normal": lambda r, n, mean=0.0, std=1.0: r.normal(mean, std, n),
+    "exponential": lambda r, n, scale=1.0: r.exponential(scale, n),
+    "gumbel": lambda r, n, loc=0.0, scale=1.0: r.gumbel(loc, scale, n),
+}
+
+
+def universe_dir() -> Path:
+    """Where the universe files are: ``universes/`` of a checkout, or the copy inside the wheel."""
+    checkout = Path(__file__).resolve().parent.parent / "universes"
+    if checkout.is_dir():
+        return checkout
+    return Path(str(resources.files(__package__) / "_universes"))
+
+
+@dataclass
+class Mechanism:
+    """How a non-root variable is computed from its parents (see the module table)."""
+
+    kind: str
+    parents: list[str]
+    weights: list[float] = field(default_factory=list)
+    bias: float = 0.0
+    threshold: float = 0.0
+    flip: float = 0.0
+    noise: float | dict = 0.0
+
+    def score(self, P: np.ndarray) -> np.ndarray:
+        """The linear score w . parents + bias, for the scored kinds."""
+        return P @ np.asarray(self.weights, dtype=float) + self.bias
+
+    def p_one(self, P: np.ndarray) -> np.ndarray:
+        """P(outcome = 1 | parents) for a binary outcome, flip noise included."""
+        if self.kind == "logistic":
+            base = 1.0 / (1.0 + np.exp(-self.score(P)))
+        elif self.kind == "threshold":
+            base = (self.score(P) > self.threshold).astype(float)
+        else:
+            base = LOGIC[self.kind](P).astype(float)
+        return base * (1 - self.flip) + (1 - base) * self.flip
+
+
+@dataclass
+class Variable:
+    """One variable of a universe: kind, levels or root distribution, hidden flag, mechanism."""
+
+    name: str
+    kind: str
+    levels: int | None = None
+    probs: list[float] | None = None
+    distribution: dict | None = None
+    hidden: bool = False
+    mechanism: Mechanism | None = None
+
+    @property
+    def parents(self) -> list[str]:
+        """The variable's direct causes."""
+        return self.mechanism.parents if self.mechanism else []
+
+
+@dataclass
+class Universe:
+    """A causal world: variables (in file order), their true graph, and a seeded sampler."""
+
+    name: str
+    description: str
+    variables: list[Variable]
+    params: dict[str, Any] = field(default_factory=dict)
+    figure: str | None = None
+    source: str = ""
+    table: pd.DataFrame | None = None  # real data (sachs): sampling draws its rows
+    table_graph: np.ndarray | None = None
+    order: list[str] = field(default_factory=list)  # a topological order of all variables
+
+    @property
+    def observed(self) -> list[str]:
+        """The observed column names, in file order."""
+        return [v.name for v in self.variables if not v.hidden]
+
+    @property
+    def kinds(self) -> dict[str, str]:
+        """Observed column -> binary | categorical | continuous."""
+        return {v.name: v.kind for v in self.variables if not v.hidden}
+
+    @property
+    def levels(self) -> dict[str, int | None]:
+        """Observed column -> number of levels (None for continuous)."""
+        return {v.name: v.levels for v in self.variables if not v.hidden}
+
+    def variable(self, name: str) -> Variable:
+        """The variable called ``name``, or an InputError naming the universe."""
+        for v in self.variables:
+            if v.name == name:
+                return v
+        raise InputError(f"universe {self.name}: no variable {name!r}; expected one of {self.observed}")
+
+    def full_adjacency(self) -> np.ndarray:
+        """The DAG over all variables, hidden ones included, in ``self.variables`` order."""
+        if self.table_graph is not None:
+            return self.table_graph.copy()
+        index = {v.name: i for i, v in enumerate(self.variables)}
+        adj = np.zeros((len(index), len(index)), dtype=np.int8)
+        for v in self.variables:
+            for p in v.parents:
+                adj[index[p], index[v.name]] = 1
+        return adj
+
+    def true_adjacency(self) -> np.ndarray:
+        """The true DAG over the observed columns, hidden variables marginalised out.
+
+        ``i -> j`` when observed i causes observed j directly, or through a directed path whose
+        inner nodes are all hidden. A hidden common cause adds no directed edge.
+        """
+        full = self.full_adjacency()
+        hidden = [i for i, v in enumerate(self.variables) if v.hidden]
+        reach = full.astype(bool)
+        for h in hidden:  # paths through hidden nodes only, one hidden node at a time
+            reach |= np.outer(reach[:, h], reach[h, :])
+        keep = [i for i, v in enumerate(self.variables) if not v.hidden]
+        out = reach[np.ix_(keep, keep)].astype(np.int8)
+        np.fill_diagonal(out, 0)
+        return out
+
+    def true_graph(self) -> nx.DiGraph:
+        """The true DAG over the observed columns as a networkx DiGraph."""
+        adj, names = self.true_adjacency(), self.observed
+        g = nx.DiGraph()
+        g.add_nodes_from(names)
+        g.add_edges_from((names[i], names[j]) for i, j in zip(*np.nonzero(adj)))
+        return g
+
+    def sample(self, n: int, seed: data.SeedLike = None, do: dict[str, float] | None = None) -> pd.DataFrame:
+        """Draw n rows of the observed columns, optionally under the intervention ``do``.
+
+        Variables are drawn in topological order; ``do={"texture": 1}`` sets texture to 1 in
+        every row and ignores its mechanism, as the robot does by choosing the object it
+        pushes. Rows drawn under an intervention carry the mark column ``_do`` ("texture=1").
+        """
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError(f"universe {self.name}: samples must be a positive integer, got {n!r}")
+        r = data.rng(seed)
+        do = dict(do or {})
+        for name, value in do.items():
+            self._check_do(name, value)
+        if self.table is not None:
+            if do:
+                raise InputError(f"universe {self.name}: real data cannot be sampled under do()")
+            if n > len(self.table):
+                raise InputError(f"universe {self.name}: asked for {n} rows, the data has {len(self.table)}")
+            return self.table.iloc[np.sort(r.choice(len(self.table), n, replace=False))].reset_index(drop=True)
+        values: dict[str, np.ndarray] = {}
+        for name in self.order:
+            v = self.variable(name)
+            values[name] = np.full(n, do[name]) if name in do else _draw(v, values, r, n)
+        df = pd.DataFrame({v.name: values[v.name].astype(np.float64 if v.kind == "continuous" else np.int64)
+                           for v in self.variables if not v.hidden})
+        if do:
+            df["_do"] = ",".join(f"{k}={v:g}" for k, v in do.items())
+        return df
+
+    def _check_do(self, name: str, value: float) -> None:
+        v = self.variable(name)
+        if v.hidden:
+            raise InputError(f"--do {name}: {name!r} is hidden; only observed variables can be set")
+        if v.kind != "continuous" and (value != int(value) or not 0 <= value < v.levels):
+            raise InputError(f"--do {name}={value:g}: expected a level in 0..{v.levels - 1}")
+
+    def probability(self, target: str, rows: pd.DataFrame) -> np.ndarray:
+        """P(target = 1 | the row's other observed values), under the true mechanism.
+
+        When every parent of ``target`` is observed this is the mechanism's own P(1 | parents).
+        Otherwise (a hidden parent) it is estimated once from 200,000 seeded draws, as the
+        frequency of target = 1 within each combination of the other observed discrete values.
+        """
+        v = self.variable(target)
+        if v.kind != "binary" or v.mechanism is None:
+            raise InputError(f"universe {self.name}: {target!r} is not a binary variable with a mechanism")
+        hidden = {u.name for u in self.variables if u.hidden}
+        if not set(v.parents) & hidden:
+            return v.mechanism.p_one(rows[v.parents].to_numpy(dtype=float))
+        cond = [c for c in self.observed if c != target]
+        if any(self.kinds[c] == "continuous" for c in cond):
+            raise InputError(f"universe {self.name}: P({target} | ...) with a hidden parent needs discrete features")
+        big = self.sample(200_000, np.random.SeedSequence(0))
+        table = big.groupby(cond)[target].mean()
+        keys = pd.MultiIndex.from_frame(rows[cond]) if len(cond) > 1 else rows[cond[0]]
+        return table.reindex(keys).fillna(0.5).to_numpy()
+
+
+def _draw(v: Variable, values: dict[str, np.ndarray], r: np.random.Generator, n: int) -> np.ndarray:
+    """Draw one variable given the values of its parents already drawn."""
+    m = v.mechanism
+    if m is None:
+        if v.kind == "continuous":
+            d = dict(v.distribution or {"kind": "uniform"})
+            return DISTRIBUTIONS[d.pop("kind")](r, n, **d)
+        if v.probs is None:
+            return r.integers(0, v.levels, n)
+        return r.choice(v.levels, size=n, p=v.probs)
+    P = np.column_stack([values[p] for p in m.parents]).astype(float) if m.parents else np.zeros((n, 0))
+    if v.kind == "continuous":
+        noise = m.noise
+        if isinstance(noise, dict):
+            d = dict(noise)
+            eps = DISTRIBUTIONS[d.pop("kind")](r, n, **d)
+        else:
+            eps = r.normal(0.0, float(noise), n) if noise else np.zeros(n)
+        return m.score(P) + eps
+    if m.kind == "logistic":
+        out = (r.random(n) < 1.0 / (1.0 + np.exp(-m.score(P)))).astype(np.int64)
+    elif m.kind == "threshold":
+        out = (m.score(P) > m.threshold).astype(np.int64)
+    else:
+        out = LOGIC[m.kind](P).astype(np.int64)
+    if m.flip:
+        out = out ^ (r.random(n) < m.flip)
+    return out
+
+
+# -- reading and validating universe files ---------------------------------------------------
+
+def _substitute(value: Any, params: dict[str, Any], where: str) -> Any:
+    """Replace ``"$name"`` strings by parameter values, recursively."""
+    if isinstance(value, str) and value.startswith("$"):
+        if value[1:] not in params:
+            raise InputError(f"{where}: refers to unknown parameter {value!r}")
+        return params[value[1:]]
+    if isinstance(value, dict):
+        return {k: _substitute(v, params, f"{where}.{k}") for k, v in value.items()}
+    if isinstance(value, list):
+        return [_substitute(v, params, f"{where}[{i}]") for i, v in enumerate(value)]
+    return value
+
+
+def _need(table: dict, key: str, where: str) -> Any:
+    if key not in table:
+        raise InputError(f"{where}: missing field {key!r}")
+    return table[key]
+
+
+def _probability(value: Any, where: str) -> float:
+    if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+        raise InputError(f"{where}: expected a probability in [0, 1], got {value!r}")
+    return float(value)
+
+
+def _distribution(spec: Any, where: str) -> dict:
+    if not isinstance(spec, dict) or spec.get("kind") not in DISTRIBUTIONS:
+        raise InputError(f"{where}: expected a table with kind one of {list(DISTRIBUTIONS)}")
+    return spec
+
+
+def _variable(raw: dict, where: str) -> Variable:
+    name = _need(raw, "name", where)
+    kind = _need(raw, "kind", where)
+    if kind not in KINDS:
+        raise InputError(f"{where}.kind: unknown kind {kind!r}; expected one of {list(KINDS)}")
+    levels = 2 if kind == "binary" else raw.get("levels")
+    if kind == "categorical" and (not isinstance(levels, int) or levels < 2):
+        raise InputError(f"{where}.levels: expected an integer >= 2 for a categorical variable, got {levels!r}")
+    if kind == "continuous":
+        levels = None
+    probs = raw.get("probs")
+    if "p" in raw:
+        if kind != "binary":
+            raise InputError(f"{where}.p: only a binary variable takes p")
+        p = _probability(raw["p"], f"{where}.p")
+        probs = [1 - p, p]
+    if probs is not None:
+        probs = [_probability(x, f"{where}.probs[{i}]") for i, x in enumerate(probs)]
+        if len(probs) != levels or abs(sum(probs) - 1) > 1e-9:
+            raise InputError(f"{where}.probs: expected {levels} probabilities summing to 1, got {probs}")
+    dist = _distribution(raw["distribution"], f"{where}.distribution") if "distribution" in raw else None
+    mech = None
+    if "mechanism" in raw:
+        m = raw["mechanism"]
+        mw = f"{where}.mechanism"
+        mkind = _need(m, "kind", mw)
+        if mkind not in MECHANISMS:
+            raise InputError(f"{mw}.kind: unknown mechanism {mkind!r}; expected one of {list(MECHANISMS)}")
+        parents = list(_need(m, "parents", mw))
+        if mkind in ("copy", "not") and len(parents) != 1:
+            raise InputError(f"{mw}.parents: {mkind} takes exactly one parent, got {parents}")
+        if (mkind == "linear-gaussian") != (kind == "continuous"):
+            raise InputError(f"{mw}.kind: {mkind} cannot give a {kind} variable")
+        weights = [float(w) for w in m.get("weights", [1.0] * len(parents))]
+        if mkind in SCORED and len(weights) != len(parents):
+            raise InputError(f"{mw}.weights: expected {len(parents)} weights, got {len(weights)}")
+        noise = m.get("noise", 0.0)
+        if isinstance(noise, dict):
+            _distribution(noise, f"{mw}.noise")
+        elif not isinstance(noise, (int, float)) or noise < 0:
+            raise InputError(f"{mw}.noise: expected a scale >= 0 or a distribution table, got {noise!r}")
+        mech = Mechanism(kind=mkind, parents=parents, weights=weights, bias=float(m.get("bias", 0.0)),
+                         threshold=float(m.get("threshold", 0.0)),
+                         flip=_probability(m.get("flip", 0.0), f"{mw}.flip"), noise=noise)
+    return Variable(name=name, kind=kind, levels=levels, probs=probs, distribution=dist,
+                    hidden=bool(raw.get("hidden", False)), mechanism=mech)
+
+
+def _order(variables: list[Variable], where: str) -> list[str]:
+    """Check names and parents; a topological order of the names (or an error naming the cycle)."""
+    by_name: dict[str, Variable] = {}
+    for i, v in enumerate(variables):
+        if v.name in by_name:
+            raise InputError(f"{where}.variables[{i}].name: duplicate name {v.name!r}")
+        by_name[v.name] = v
+    g = nx.DiGraph()
+    g.add_nodes_from(by_name)
+    for i, v in enumerate(variables):
+        for p in v.parents:
+            if p not in by_name:
+                raise InputError(f"{where}.variables[{i}].mechanism.parents: unknown variable {p!r}")
+            if by_name[p].kind == "continuous" and v.mechanism.kind in LOGIC:
+                raise InputError(f"{where}.variables[{i}].mechanism: {v.mechanism.kind} needs binary parents, "
+                                 f"{p!r} is continuous")
+            g.add_edge(p, v.name)
+    try:
+        cycle = nx.find_cycle(g)
+        raise InputError(f"{where}.variables: cycle {' -> '.join([e[0] for e in cycle] + [cycle[0][0]])}")
+    except nx.NetworkXNoCycle:
+        pass
+    rank = {name: i for i, name in enumerate(by_name)}
+    return list(nx.lexicographical_topological_sort(g, key=rank.get))
+
+
+def build(raw: dict, params: dict[str, Any] | None = None, where: str = "universe") -> Universe:
+    """A Universe from a parsed universe table and parameter overrides, validated."""
+    for key in ("name", "description"):
+        _need(raw, key, where)
+    defaults = dict(raw.get("params", {}))
+    params = dict(params or {})
+    for key in params:
+        if key not in defaults:
+            raise InputError(f"universe {raw['name']}: no parameter {key!r}; expected one of {list(defaults) or 'none'}")
+    params = {**defaults, **params}
+    raw = dict(raw)
+    family = raw.get("family")
+    if family is not None:
+        if family not in FAMILIES:
+            raise InputError(f"{where}.family: unknown family {family!r}; expected one of {list(FAMILIES)}")
+        raw = {**raw, **FAMILIES[family](params, f"universe {raw['name']}")}
+    table = raw.pop("table", None)
+    table_graph = raw.pop("table_graph", None)
+    raw_vars = _substitute(_need(raw, "variables", where), params, f"{where}.variables")
+    if not isinstance(raw_vars, list) or not raw_vars:
+        raise InputError(f"{where}.variables: expected a non-empty list of variable tables")
+    variables = [_variable(v, f"{where}.variables[{i}]") for i, v in enumerate(raw_vars)]
+    order = _order(variables, where) if table_graph is None else [v.name for v in variables]
+    return Universe(name=raw["name"], description=raw["description"], variables=variables, params=params,
+                    figure=raw.get("figure"), source=where, table=table, table_graph=table_graph, order=order)
+
+
+def load_file(path: str | Path, **params: Any) -> Universe:
+    """Read and validate one universe file; every error names the file and the field."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    return build(raw, params, where=str(path))
+
+
+@functools.lru_cache(maxsize=1)
+def _files() -> dict[str, Path]:
+    out = {}
+    for path in sorted(universe_dir().glob("*.toml")):
+        out[tomllib.loads(path.read_text()).get("name", path.stem)] = path
+    return out
+
+
+def names() -> list[str]:
+    """Every universe name in the registry."""
+    return list(_files())
+
+
+def get(name: str, **params: Any) -> Universe:
+    """A universe by name with parameter overrides (``get("paper-2var-connected", flip=0.1)``)."""
+    if name not in _files():
+        raise InputError(f"unknown universe {name!r}; expected one of: {', '.join(_files())}")
+    return load_file(_files()[name], **params)
+
+
+def from_spec(spec: str) -> Universe:
+    """A universe from a command-line spec ``NAME:key=value,...``."""
+    from .params import parse_spec
+
+    name, params = parse_spec(spec)
+    return get(name, **params)
+
+
+# -- families: universes whose variable list is built from their parameters ---------------------
+
+def _int_param(params: dict, key: str, low: int, where: str) -> int:
+    value = params[key]
+    if not isinstance(value, int) or value < low:
+        raise InputError(f"{where}: parameter {key} must be an integer >= {low}, got {value!r}")
+    return value
+
+
+def _scaling(params: dict, where: str) -> dict:
+    """Fig 8: k uniform nodes, Node_1 += Node_0, the rest independent."""
+    k = _int_param(params, "nodes", 2, where)
+    variables = [{"name": f"Node_{i}", "kind": "continuous", "distribution": {"kind": "uniform"}} for i in range(k)]
+    variables[1] = {"name": "Node_1", "kind": "continuous",
+                    "mechanism": {"kind": "linear-gaussian", "parents": ["Node_0"], "weights": [1.0],
+                                  "noise": {"kind": "uniform"}}}
+    return {"variables": variables}
+
+
+def _er_linear(params: dict, where: str) -> dict:
+    """The NOTEARS benchmark SEM: ER or SF graph, weights uniform on +-[0.5, 2], noise scale 1."""
+    d = _int_param(params, "nodes", 2, where)
+    k = params["edges_per_node"]
+    if not isinstance(k, (int, float)) or k <= 0:
+        raise InputError(f"{where}: parameter edges_per_node must be > 0, got {k!r}")
+    noises = {"gauss": {"kind": "normal"}, "exp": {"kind": "exponential"}, "gumbel": {"kind": "gumbel"}}
+    if params["noise"] not in noises:
+        raise InputError(f"{where}: parameter noise must be one of {list(noises)}, got {params['noise']!r}")
+    r = np.random.default_rng(data.cell_seed(int(params["graph_seed"]), "er-linear-graph", d, k, params["graph"]))
+    if params["graph"] == "ER":
+        und = nx.gnm_random_graph(d, min(int(round(k * d)), d * (d - 1) // 2), seed=int(r.integers(2**31)))
+    elif params["graph"] == "SF":
+        und = nx.barabasi_albert_graph(d, max(1, min(int(round(k)), d - 1)), seed=int(r.integers(2**31)))
+    else:
+        raise InputError(f"{where}: parameter graph must be ER or SF, got {params['graph']!r}")
+    order = r.permutation(d)  # a random causal order; edges point from earlier to later
+    rank = np.argsort(order)
+    parents: dict[int, list[int]] = {j: [] for j in range(d)}
+    for a, b in und.edges():
+        src, dst = (a, b) if rank[a] < rank[b] else (b, a)
+        parents[dst].append(src)
+    noise = noises[params["noise"]]
+    variables = []
+    for j in range(d):
+        if not parents[j]:
+            variables.append({"name": f"X{j}", "kind": "continuous", "distribution": noise})
+            continue
+        w = r.uniform(0.5, 2.0, len(parents[j])) * r.choice([-1.0, 1.0], len(parents[j]))
+        variables.append({"name": f"X{j}", "kind": "continuous",
+                          "mechanism": {"kind": "linear-gaussian", "parents": [f"X{p}" for p in sorted(parents[j])],
+                                        "weights": list(w), "noise": noise}})
+    return {"variables": variables}
+
+
+@functools.lru_cache(maxsize=None)
+def _load_dataset(name: str) -> tuple[pd.DataFrame, nx.DiGraph]:
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        from cdt.data import load_dataset
+        return load_dataset(name)
+
+
+def _dataset(params: dict, where: str) -> dict:
+    """Real data with a known graph, through ``cdt.data.load_dataset``."""
+    frame, graph = _load_dataset(params["dataset"])
+    columns = [str(c) for c in frame.columns]
+    adj = nx.to_numpy_array(graph, nodelist=columns, dtype=np.int8)
+    return {"variables": [{"name": c, "kind": "continuous"} for c in columns],
+            "table": frame.set_axis(columns, axis=1).astype(np.float64), "table_graph": adj}
+
+
+FAMILIES: dict[str, Callable[[dict, str], dict]] = {
+    "scaling": _scaling,
+    "er-linear": _er_linear,
+    "dataset": _dataset,
+}
