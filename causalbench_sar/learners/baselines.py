@@ -1,0 +1,154 @@
+"""Baselines: sort-and-regress (Reisach et al.), the empty graph and a random DAG.
+
+``sortnregress`` and ``r2-sortnregress`` order the variables by a score, then regress each
+variable on all of its predecessors in that order with a BIC-tuned lasso (the CausalDisco
+package's ``sort_regress``: an OLS fit gives adaptive weights |b|, then ``LassoLarsIC`` on the
+weighted predecessors). The score is the marginal variance for sortnregress (Reisach, Seiler and
+Weichwald 2021, "Beware of the simulated DAG!") and the R^2 of each variable regressed on all the
+others for R^2-sortnregress (Reisach et al. 2023, "A scale-invariant sorting criterion to find a
+causal order in additive noise models"). ``weights_[i, j]`` is the lasso coefficient of variable
+i in the regression of j (rows causes), so ``w_threshold=0`` (the default) makes every coefficient
+the lasso kept an edge, as the papers do.
+
+Three things around the CausalDisco call, all documented on the classes:
+
+* Constant columns are left out of the regressions. A constant has a zero OLS coefficient as a
+  cause and nothing to explain as an effect, so this changes no weight; it only avoids the NaN
+  correlation that makes CausalDisco's R^2 score fail on the paper's tiny samples.
+* ``LassoLarsIC`` estimates the noise variance by OLS, which needs more rows than regressors plus
+  intercept. With ``m`` non-constant columns the last regression has ``m - 1`` regressors, so
+  ``n <= m`` rows are too few: the fit then returns no edges (the BIC cannot be formed, and plain
+  least squares would interpolate the sample and keep every coefficient, i.e. a complete DAG).
+* Forbidden edges are zeroed after the fit (post hoc): the regressions themselves still use every
+  predecessor.
+"""
+from __future__ import annotations
+
+import warnings
+from typing import Callable, ClassVar
+
+import numpy as np
+from scipy.linalg import LinAlgWarning
+from sklearn.exceptions import ConvergenceWarning
+
+from ..errors import InputError
+from .base import FitInfo, Learner
+
+
+def _sort_regress(X: np.ndarray, allowed: np.ndarray,
+                  score: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, FitInfo]:
+    """CausalDisco's sort-and-regress on the non-constant columns of X, forbidden edges zeroed.
+
+    ``score`` maps an n x m array to m sort keys (ascending = earlier in the causal order).
+    Returns the d x d coefficient matrix, rows causes; all zeros when ``n <= m``.
+    """
+    from CausalDisco.baselines import sort_regress
+
+    n, d = X.shape
+    W = np.zeros((d, d))
+    varying = np.flatnonzero(X.std(axis=0) > 0)
+    m = varying.size
+    if m >= 2 and n > m:
+        Xv = X[:, varying]
+        # Exact fits on tiny binary samples make sklearn divide by a zero noise variance, drop
+        # collinear regressors from the LARS path, and make scipy invert near-singular
+        # correlations; the fit is still the method's answer, so these warnings are silenced.
+        with warnings.catch_warnings():
+            for category in (RuntimeWarning, LinAlgWarning, ConvergenceWarning):
+                warnings.simplefilter("ignore", category)
+            W[np.ix_(varying, varying)] = sort_regress(Xv, score(Xv))
+    return W * allowed, FitInfo()
+
+
+def _variance(X: np.ndarray) -> np.ndarray:
+    """Marginal variances: var-sortability's order key."""
+    return X.var(axis=0)
+
+
+def _r2(X: np.ndarray) -> np.ndarray:
+    """R^2 of each column regressed on all others (CausalDisco ``r2coeff``, which wants d x n)."""
+    from CausalDisco.analytics import r2coeff
+
+    return r2coeff(X.T)
+
+
+class SortnRegress(Learner):
+    """Var-sortnregress: order by marginal variance, then BIC lasso on the predecessors.
+
+    Not scale-invariant by design (it exploits var-sortability); with ``standardize=True`` all
+    variances are 1 and the order is the column order. Fewer rows than non-constant columns
+    plus one gives no edges; forbidden edges are zeroed after the fit.
+    """
+
+    name: ClassVar[str] = "sortnregress"
+    description: ClassVar[str] = "sort by variance, regress on predecessors with BIC lasso (Reisach et al. 2021)"
+
+    def __init__(self, *, w_threshold: float = 0.0, standardize: bool = False,
+                 forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        return _sort_regress(X, allowed, _variance)
+
+
+class R2SortnRegress(SortnRegress):
+    """R^2-sortnregress: order by the R^2 of each variable given all others, then BIC lasso.
+
+    The R^2 order is scale-invariant; the small-sample and forbidden-edge rules are those of
+    ``sortnregress``.
+    """
+
+    name: ClassVar[str] = "r2-sortnregress"
+    description: ClassVar[str] = "sort by R^2, regress on predecessors with BIC lasso (Reisach et al. 2023)"
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        return _sort_regress(X, allowed, _r2)
+
+
+class Empty(Learner):
+    """The empty graph, whatever the data: zero false positives, every true edge missed."""
+
+    name: ClassVar[str] = "empty"
+    description: ClassVar[str] = "no edges"
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        d = X.shape[1]
+        return np.zeros((d, d)), FitInfo()
+
+
+class RandomDAG(Learner):
+    """A random DAG that ignores the data: a uniform random order, then each allowed pair gets
+    an edge, pointing along the order, with probability ``density``.
+
+    ``density`` is the expected fraction of the d(d-1)/2 pairs joined by an edge; a sweep that
+    wants the truth's density passes ``edges / (d(d-1)/2)``. ``None`` means 0.5, the choice
+    that makes every skeleton equally likely. Edge weights are 1. The learner holds one random
+    stream seeded by ``seed``: successive fits draw successive DAGs (so ``deterministic`` is
+    False), and the same seed gives the same sequence of DAGs.
+    """
+
+    name: ClassVar[str] = "random"
+    description: ClassVar[str] = "random order, Bernoulli(density) edges along it"
+    deterministic: ClassVar[bool] = False
+
+    def __init__(self, *, density: float | None = None, seed: int | None = 0, w_threshold: float = 0.3,
+                 standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        if density is not None and (isinstance(density, bool) or not isinstance(density, (int, float))
+                                    or not 0 <= density <= 1):
+            raise InputError(f"{self.name}: density must be a number in [0, 1] or None, got {density!r}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise InputError(f"{self.name}: seed must be a non-negative integer or None, got {seed!r}")
+        self.density = density
+        self.seed = seed
+        self._rng = np.random.default_rng(seed)
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        d = X.shape[1]
+        p = 0.5 if self.density is None else float(self.density)
+        rank = np.argsort(self._rng.permutation(d))  # rank[i] = position of variable i in the order
+        forward = rank[:, None] < rank[None, :]
+        edges = (self._rng.random((d, d)) < p) & forward & allowed
+        return edges.astype(np.float64), FitInfo()

@@ -1,0 +1,136 @@
+"""Baselines: sortnregress, r2-sortnregress, empty, random."""
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+from CausalDisco.baselines import r2_sort_regress, var_sort_regress
+
+from causalbench_sar import universes
+from causalbench_sar.errors import InputError
+from causalbench_sar.learners import get
+
+COLLIDER = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 0]])
+
+
+def collider_data(n: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """x0 -> x2 <- x1 with weights 2 and unit noise.
+
+    Both the variances (1, 1, 9) and the R^2 given the other two (0.8, 0.8, 8/9) grow along
+    the causal order, so both sorting criteria find it.
+    """
+    r = np.random.default_rng(seed)
+    x0 = r.normal(size=n)
+    x1 = r.normal(size=n)
+    x2 = 2 * x0 + 2 * x1 + r.normal(size=n)
+    return pd.DataFrame({"x0": x0, "x1": x1, "x2": x2})
+
+
+@pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
+def test_sort_regress_recovers_collider_rows_causes(name):
+    model = get(name).fit(collider_data())
+    np.testing.assert_array_equal(model.adjacency_, COLLIDER)
+    assert model.weights_[0, 2] == pytest.approx(2, abs=0.1)
+    assert model.weights_[1, 2] == pytest.approx(2, abs=0.1)
+    assert set(model.graph_.edges) == {("x0", "x2"), ("x1", "x2")}
+
+
+@pytest.mark.parametrize("name, reference", [("sortnregress", var_sort_regress),
+                                             ("r2-sortnregress", r2_sort_regress)])
+def test_weights_are_causaldisco_coefficients(name, reference):
+    r = np.random.default_rng(3)
+    X = r.normal(size=(200, 4)) @ np.triu(r.uniform(0.5, 2, (4, 4)))
+    np.testing.assert_allclose(get(name).fit(X).weights_, reference(X), atol=1e-12)
+
+
+def test_r2_order_is_scale_invariant_and_var_order_is_not():
+    scaled = collider_data() * [10.0, 10.0, 0.01]  # the effect now has the smallest variance
+    np.testing.assert_array_equal(get("r2-sortnregress").fit(scaled).adjacency_, COLLIDER)
+    assert not np.array_equal(get("sortnregress").fit(scaled).adjacency_, COLLIDER)
+
+
+@pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
+def test_forbidden_edges_are_zeroed(name):
+    model = get(name, forbidden_edges=[("x0", "x2")]).fit(collider_data())
+    assert model.weights_[0, 2] == 0
+    assert model.adjacency_[1, 2] == 1
+
+
+@pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
+def test_too_few_rows_give_no_edges(name):
+    X = np.array([[0, 1, 0], [1, 0, 1]])  # n=2, d=3, binary: no BIC noise estimate possible
+    model = get(name).fit(X)
+    assert model.weights_.shape == (3, 3)
+    assert not model.adjacency_.any()
+
+
+@pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
+@pytest.mark.parametrize("universe", ["paper-2var-connected", "paper-3var-one-parent", "paper-3var-two-parents"])
+def test_paper_samples_of_every_size_fit(name, universe):
+    """Tiny binary samples often have constant or duplicate columns; none may crash."""
+    u = universes.get(universe)
+    learner = get(name)
+    for n in range(2, 31):
+        for rep in range(3):
+            model = learner.fit(u.sample(n, seed=100 * n + rep))
+            assert np.isfinite(model.weights_).all()
+            assert nx.is_directed_acyclic_graph(model.graph_)
+
+
+@pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
+def test_finds_movability_from_texture_with_enough_rows(name):
+    u = universes.get("paper-2var-connected")
+    model = get(name).fit(u.sample(30, seed=1))
+    assert model.adjacency_.sum() == 1
+    assert model.adjacency_[0, 1] + model.adjacency_[1, 0] == 1
+
+
+def test_empty_predicts_nothing():
+    model = get("empty").fit(collider_data(50))
+    assert model.weights_.shape == (3, 3)
+    assert not model.weights_.any() and not model.adjacency_.any()
+    assert list(model.graph_.nodes) == ["x0", "x1", "x2"]
+
+
+def test_random_dag_is_acyclic_seeded_and_varies_between_fits():
+    X = np.zeros((5, 6))
+    X[0] = 1
+    first = [get("random", seed=7).fit(X).adjacency_ for _ in range(2)]
+    np.testing.assert_array_equal(first[0], first[1])  # same seed, same first DAG
+    learner = get("random", seed=7)
+    draws = [learner.fit(X).adjacency_.copy() for _ in range(20)]
+    np.testing.assert_array_equal(draws[0], first[0])
+    assert any(not np.array_equal(draws[0], a) for a in draws[1:])
+    for a in draws:
+        assert nx.is_directed_acyclic_graph(nx.from_numpy_array(a, create_using=nx.DiGraph))
+
+
+def test_random_dag_density():
+    X = np.zeros((5, 6))
+    pairs = 15  # d(d-1)/2 for d=6
+    assert get("random", density=0.0).fit(X).adjacency_.sum() == 0
+    full = get("random", density=1.0).fit(X).adjacency_
+    assert full.sum() == pairs and not (full & full.T).any()
+    learner = get("random", density=0.3, seed=1)
+    share = np.mean([learner.fit(X).adjacency_.sum() / pairs for _ in range(300)])
+    assert share == pytest.approx(0.3, abs=0.03)  # sd of the mean is about 0.007
+    default = get("random", seed=2)
+    share = np.mean([default.fit(X).adjacency_.sum() / pairs for _ in range(300)])
+    assert share == pytest.approx(0.5, abs=0.03)
+
+
+def test_random_dag_respects_forbidden_edges_and_fit_many():
+    X = pd.DataFrame(np.zeros((4, 3)), columns=["a", "b", "c"])
+    learner = get("random", density=1.0, forbidden_edges=[("a", "b"), ("b", "a")])
+    fits = learner.fit_many([X] * 10)
+    for model in fits:
+        assert model.adjacency_[0, 1] == 0 and model.adjacency_[1, 0] == 0
+        assert model.adjacency_.sum() == 2
+
+
+@pytest.mark.parametrize("params", [{"density": 1.5}, {"density": -0.1}, {"density": True},
+                                    {"seed": -1}, {"seed": 1.5}])
+def test_random_dag_bad_parameters(params):
+    with pytest.raises(InputError, match="random: (density|seed)"):
+        get("random", **params)
