@@ -121,6 +121,80 @@ def generate(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
         out.print(f"wrote {len(df)} rows x {df.shape[1]} columns to {out_path}")
 
 
+@app.command("metrics")
+def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true universe, NAME[:k=v,...]."),
+                pred: Path = typer.Option(..., "--pred", help="CSV adjacency or weight matrix with a header."),
+                threshold: float = typer.Option(0.0, "--threshold", min=0.0, help="Edges are |w| > threshold."),
+                as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+    """Score a predicted graph against a universe's true DAG."""
+    from . import metrics
+
+    u = universes.from_spec(truth)
+    est = data.read_matrix(pred, u.observed)
+    scores = metrics.evaluate(u.true_adjacency(), est, threshold=threshold)
+    if as_json:
+        _emit(scores)
+        return
+    table = Table("metric", "value", "better")
+    for name in metrics.METRICS:
+        table.add_row(name, f"{scores[name]:.4g}", metrics.BETTER[name])
+    out.print(table)
+
+
+@learners_app.command("list")
+def learners_list(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+    """List the learners: names, descriptions, parameters and their defaults."""
+    from . import learners
+
+    rows = []
+    for name in learners.names():
+        cls = learners.learner_class(name)
+        rows.append({"name": name, "description": cls.description, "deterministic": cls.deterministic,
+                     "params": cls.param_defaults()})
+    if as_json:
+        _emit(rows)
+        return
+    table = Table("name", "description", "parameters (defaults)")
+    for r in rows:
+        table.add_row(r["name"], r["description"], ", ".join(f"{k}={v}" for k, v in r["params"].items()))
+    out.print(table)
+
+
+def learner_params(values: list[str], flag: str = "--param") -> dict[str, Any]:
+    """Parse repeated ``k=v`` flags into a parameter dict (comma-separated pairs allowed)."""
+    params: dict[str, Any] = {}
+    for v in values:
+        params.update(parse_pairs(v, flag))
+    return params
+
+
+@app.command()
+def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
+        learner: str = typer.Option(..., "--learner", "-l", help="A learner name (see learners list)."),
+        param: list[str] = typer.Option([], "--param", "-p", help="Learner parameter k=v; repeatable."),
+        as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+    """Fit one learner to a data file and print the learned edges with their weights."""
+    import warnings
+
+    from . import learners
+
+    model = learners.get(learner, **learner_params(param))
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        model.fit(data.read_table(path))
+    edges = [{"from": a, "to": b, "weight": w} for a, b, w in model.graph_.edges(data="weight")]
+    info = model.info_.as_dict()
+    if as_json:
+        _emit({"learner": learner, "params": model.get_params(), "columns": model.columns_, "edges": edges,
+               "info": info})
+        return
+    table = Table("from", "to", "weight")
+    for e in edges:
+        table.add_row(e["from"], e["to"], f"{e['weight']:+.3f}")
+    out.print(table)
+    out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in info.items()))
+
+
 def main() -> None:
     """Entry point: run the app, turning usage and input errors into one line and exit code 2."""
     command = typer.main.get_command(app)
