@@ -1,0 +1,254 @@
+"""The store of a run directory: ``results.sqlite`` (one row per fit) and ``manifest.json``.
+
+The results table is keyed by the cell (a unique text column ``cell``). Rows are written in one
+transaction per completed task, in SQLite's WAL mode, so a process killed at any moment
+(kill -9) leaves every committed cell intact and the file readable; a cell is either wholly in
+the table or not at all. Columns are added as new metric names appear.
+
+The manifest records what the run is (its sweep spec, compared on resume so that two different
+sweeps never mix in one directory) and where it came from: command lines, package versions,
+git commit, seeds and times. It is replaced atomically (write, then rename).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import sqlite3
+import subprocess
+import sys
+from collections.abc import Iterable, Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .errors import InputError
+
+RESULTS = "results.sqlite"
+MANIFEST = "manifest.json"
+PACKAGES = ("causalbench_sar", "numpy", "scipy", "pandas", "networkx", "torch", "cdt", "gadjid",
+            "CausalDisco", "joblib", "dask", "distributed", "gymnasium", "stable-baselines3")
+# Columns every results table starts with, and their SQLite types; metric columns are REAL.
+BASE_COLUMNS = {
+    "cell": "TEXT PRIMARY KEY", "universe": "TEXT", "universe_params": "TEXT", "learner": "TEXT",
+    "learner_params": "TEXT", "n": "INTEGER", "replicate": "INTEGER", "restart": "INTEGER",
+    "seed": "INTEGER", "learner_seed": "INTEGER", "converged": "INTEGER", "iterations": "INTEGER",
+    "h": "REAL", "seconds": "REAL", "error": "TEXT",
+}
+ORDER = ["universe", "universe_params", "learner", "learner_params", "n", "replicate", "restart"]
+
+
+def now() -> str:
+    """The current UTC time in ISO 8601, to the second."""
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+def package_versions() -> dict[str, str | None]:
+    """Installed versions of the packages that shape results (None where one is missing)."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def git_commit() -> dict[str, Any] | None:
+    """The git commit of the toolkit's source tree and whether it had local changes, if in git."""
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {"commit": head, "dirty": bool(dirty)}
+
+
+def _json_default(value: Any) -> Any:
+    if hasattr(value, "item"):  # numpy scalars
+        return value.item()
+    return str(value)
+
+
+def read_manifest(run_dir: str | Path) -> dict[str, Any]:
+    """The manifest of a run directory; a missing or unreadable one is an InputError."""
+    path = Path(run_dir) / MANIFEST
+    if not path.exists():
+        raise InputError(f"{run_dir}: not a run directory (no {MANIFEST})")
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: unreadable manifest ({exc})") from None
+
+
+def write_manifest(run_dir: str | Path, manifest: Mapping[str, Any]) -> Path:
+    """Write the manifest atomically: to a temporary file, flushed, then renamed over the old one."""
+    path = Path(run_dir) / MANIFEST
+    tmp = path.with_suffix(".json.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(manifest, fh, indent=2, sort_keys=False, default=_json_default)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def _first_difference(old: Any, new: Any, where: str = "") -> str:
+    """The first place two JSON values differ, as ``field: old -> new``."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in list(old) + [k for k in new if k not in old]:
+            if old.get(key) != new.get(key):
+                return _first_difference(old.get(key), new.get(key), f"{where}.{key}" if where else key)
+    return f"{where or 'spec'}: {json.dumps(old, default=str)} -> {json.dumps(new, default=str)}"
+
+
+def _sql_type(value: Any) -> str:
+    if isinstance(value, bool | int):
+        return "INTEGER"
+    if isinstance(value, float):
+        return "REAL"
+    return "TEXT"
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    con = sqlite3.connect(path, timeout=30)
+    con.execute("PRAGMA journal_mode=WAL")
+    # In WAL mode, NORMAL loses no committed transaction when the process dies (only on power loss).
+    con.execute("PRAGMA synchronous=NORMAL")
+    return con
+
+
+class RunStore:
+    """An open run directory: the results table and the manifest, for one sweep spec."""
+
+    def __init__(self, run_dir: str | Path, kind: str, spec: Mapping[str, Any], *,
+                 command: list[str] | None = None, notes: Iterable[str] = (),
+                 details: Mapping[str, Any] | None = None, expected_cells: int | None = None) -> None:
+        """Open (or create) ``run_dir`` for a sweep of ``spec`` (a JSON-able dict).
+
+        If the directory already holds a run with another kind or spec, that is an InputError
+        naming the first difference, and nothing is touched. ``details`` (such as resolved
+        universe parameters) and ``notes`` go into the manifest; ``command`` defaults to sys.argv.
+        """
+        self.dir = Path(run_dir)
+        spec = json.loads(json.dumps(spec, default=_json_default))
+        command = list(sys.argv if command is None else command)
+        started = now()
+        if (self.dir / MANIFEST).exists():
+            manifest = read_manifest(self.dir)
+            old = {"kind": manifest.get("kind"), "spec": manifest.get("spec")}
+            if old != {"kind": kind, "spec": spec}:
+                raise InputError(f"--run-dir {self.dir}: holds a different run "
+                                 f"({_first_difference(old, {'kind': kind, 'spec': spec})}); "
+                                 "use another --run-dir")
+        else:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            manifest = {"kind": kind, "spec": spec, "created": started, "command": command,
+                        "seed": spec.get("seed"), "versions": package_versions(), "git": git_commit(),
+                        "history": []}
+        manifest["notes"] = list(notes)
+        manifest.update(json.loads(json.dumps(dict(details or {}), default=_json_default)))
+        if expected_cells is not None:
+            manifest["expected_cells"] = expected_cells
+        manifest["history"].append({"command": command, "started": started, "finished": None,
+                                    "versions": package_versions(), "git": git_commit()})
+        self.manifest = manifest
+        write_manifest(self.dir, manifest)
+        self.con = _connect(self.dir / RESULTS)
+        with self.con:
+            cols = ", ".join(f'"{k}" {t}' for k, t in BASE_COLUMNS.items())
+            self.con.execute(f"CREATE TABLE IF NOT EXISTS results ({cols})")
+        self.columns = self._columns()
+
+    def _columns(self) -> set[str]:
+        return {row[1] for row in self.con.execute("PRAGMA table_info(results)")}
+
+    def done(self) -> set[str]:
+        """The keys of every cell already stored (failed cells included: they are results too)."""
+        return {row[0] for row in self.con.execute("SELECT cell FROM results")}
+
+    def write(self, rows: list[Mapping[str, Any]]) -> None:
+        """Store rows in one transaction (a row whose cell is already stored is left as it was)."""
+        if not rows:
+            return
+        with self.con:
+            for key in dict.fromkeys(k for row in rows for k in row):
+                if key not in self.columns:
+                    kind = next((_sql_type(r[key]) for r in rows if r.get(key) is not None), "REAL")
+                    self.con.execute(f'ALTER TABLE results ADD COLUMN "{key}" {kind}')
+                    self.columns.add(key)
+            for row in rows:
+                keys = list(row)
+                values = [None if isinstance(v, float) and math.isnan(v) else v for v in row.values()]
+                names = ", ".join(f'"{k}"' for k in keys)
+                self.con.execute(f"INSERT OR IGNORE INTO results ({names}) VALUES "
+                                 f"({', '.join('?' * len(keys))})", values)
+
+    def finish(self, **summary: Any) -> None:
+        """Mark this invocation finished in the manifest, with a few counts, and close the store."""
+        self.manifest["history"][-1].update(finished=now(), **summary)
+        write_manifest(self.dir, self.manifest)
+        self.close()
+
+    def close(self) -> None:
+        """Close the database connection."""
+        self.con.close()
+
+
+def load(run_dir: str | Path) -> pd.DataFrame:
+    """Every stored row of a run as a DataFrame, in cell order (universe, learner, n, replicate,
+    restart); ``converged`` is a nullable boolean (missing for failed cells)."""
+    path = Path(run_dir) / RESULTS
+    if not path.exists():
+        raise InputError(f"{run_dir}: not a run directory (no {RESULTS})")
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30)
+    try:
+        df = pd.read_sql_query("SELECT * FROM results", con)
+    finally:
+        con.close()
+    df = df.sort_values(ORDER, kind="stable").reset_index(drop=True)
+    df["converged"] = df["converged"].astype("boolean")
+    df["error"] = df["error"].fillna("")
+    return df
+
+
+def _counts(path: Path) -> tuple[int, int]:
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30)
+    try:
+        total, failed = con.execute("SELECT COUNT(*), SUM(error != '') FROM results").fetchone()
+    except sqlite3.DatabaseError:
+        return 0, 0
+    finally:
+        con.close()
+    return int(total), int(failed or 0)
+
+
+def list_runs(root: str | Path = "runs") -> pd.DataFrame:
+    """One row per run directory under ``root`` (searched recursively for manifests): its path,
+    kind, creation time, universes, learners, stored and expected cells, failed cells, and
+    whether the last invocation finished."""
+    rows = []
+    for manifest_path in sorted(Path(root).glob(f"**/{MANIFEST}")):
+        run_dir = manifest_path.parent
+        manifest = read_manifest(run_dir)
+        spec = manifest.get("spec", {})
+        stored, failed = _counts(run_dir / RESULTS) if (run_dir / RESULTS).exists() else (0, 0)
+        history = manifest.get("history") or [{}]
+        rows.append({
+            "run_dir": str(run_dir), "kind": manifest.get("kind"), "created": manifest.get("created"),
+            "universes": ",".join(u[0] for u in spec.get("universes", [])),
+            "learners": ",".join(lrn[0] for lrn in spec.get("learners", [])),
+            "cells": stored, "expected_cells": manifest.get("expected_cells"), "failed": failed,
+            "finished": history[-1].get("finished") is not None,
+        })
+    columns = ["run_dir", "kind", "created", "universes", "learners", "cells", "expected_cells",
+               "failed", "finished"]
+    return pd.DataFrame(rows, columns=columns)

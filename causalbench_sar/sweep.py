@@ -1,0 +1,619 @@
+"""Sweeps: fit every (universe, learner, n, replicate, restart) cell and store one row per fit.
+
+Seeding. The dataset of a cell is ``u.sample(n, data.cell_seed(root, "data", universe,
+universe_params, n, replicate))``: it depends on its own keys only, so it is the same for every
+learner and restart, and it does not change when cells are added, removed or reordered.
+
+Restarts. A restart ``r`` of a learner with a ``seed`` parameter that is not deterministic gets
+its own seed, ``cell_seed(root, "learner", ..., replicate, r)``. A deterministic learner (or one
+whose seed the user fixed) repeats the same fit on the same data, as the paper's 10 "trials"
+did; the sweep says so in a note and runs restart 0 only. With ``bootstrap`` a restart ``r > 0``
+instead fits a resample of the dataset's rows, drawn with replacement from
+``cell_seed(root, "bootstrap", ..., replicate, r)``; restart 0 is always the dataset itself.
+
+Batching. Cells of one learner, one n and the same columns are fitted together through
+``fit_many`` in tasks of at most ``spec.batch`` cells. The grouping depends on the spec alone
+(never on workers or on what is already stored), so a resumed sweep fits the same batches.
+
+Summaries treat the dataset as the unit: restarts are first averaged within a replicate.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import operator
+import re
+import sys
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import data, executor, learners, metrics, runs, universes
+from .errors import InputError
+from .learners.base import NotConvergedWarning
+
+Spec = tuple[str, dict[str, Any]]
+KEYS = ["universe", "universe_params", "learner", "learner_params"]
+NOT_METRICS = {"cell", "n", "replicate", "restart", "seed", "learner_seed", "error", *KEYS}
+INFO = ("converged", "iterations", "h", "seconds")
+SORTNREGRESS = "sortnregress"
+OPS: dict[str, Callable[[Any, Any], Any]] = {">=": operator.ge, "<=": operator.le,
+                                             ">": operator.gt, "<": operator.lt}
+# Errors that mean "this cell's data cannot be fitted": recorded in the row, the sweep goes on.
+FIT_ERRORS = (InputError, ArithmeticError, np.linalg.LinAlgError)
+
+
+def canonical(params: dict[str, Any]) -> str:
+    """Parameters as compact JSON with sorted keys: the text form stored in rows and cell keys."""
+    return json.dumps(params, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def parse_range(text: str, where: str = "--samples") -> list[int]:
+    """Integers from ``a:b`` (a to b inclusive), ``a:b:step``, or a list ``a,b,c``."""
+    text = text.strip()
+    try:
+        if ":" in text:
+            parts = [int(p) for p in text.split(":")]
+            if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] < 1):
+                raise ValueError
+            start, stop, step = parts[0], parts[1], parts[2] if len(parts) == 3 else 1
+            values = list(range(start, stop + 1, step))
+        else:
+            values = [int(p) for p in text.split(",") if p.strip()]
+    except ValueError:
+        raise InputError(f"{where}: expected a:b, a:b:step or a,b,c of integers, got {text!r}") from None
+    if not values:
+        raise InputError(f"{where}: {text!r} holds no values")
+    return values
+
+
+@dataclass
+class SweepSpec:
+    """What a sweep fits: every universe x learner x samples x datasets x restarts.
+
+    ``universes`` and ``learners`` are ``(name, params)`` pairs; ``seed`` is the root of every
+    stream; ``bootstrap`` makes restarts fit row resamples; ``sortnregress`` adds the
+    sortnregress baseline's metrics to every row (columns ``sortnregress_<metric>``) as the
+    artefact check; ``batch`` caps the cells per task (it fixes the ``fit_many`` batches, so it
+    is part of what the results are).
+    """
+
+    universes: list[Spec]
+    learners: list[Spec]
+    samples: list[int]
+    datasets: int = 10
+    restarts: int = 1
+    seed: int = 0
+    bootstrap: bool = False
+    sortnregress: bool = False
+    batch: int = 64
+
+    def __post_init__(self) -> None:
+        self.universes = [_pair(u, "--universe") for u in self.universes]
+        self.learners = [_pair(lrn, "--learner") for lrn in self.learners]
+        self.samples = list(self.samples)
+        for field_name in ("universes", "learners", "samples"):
+            if not getattr(self, field_name):
+                raise InputError(f"sweep: {field_name} is empty; give at least one")
+        for n in self.samples:
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+                raise InputError(f"--samples: expected positive integers, got {n!r}")
+        self.samples = sorted({int(n) for n in self.samples})
+        for name in ("datasets", "restarts", "batch"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InputError(f"--{name}: expected a positive integer, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"--seed: expected a non-negative integer, got {self.seed!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as JSON-able data (for the manifest)."""
+        out = asdict(self)
+        out["universes"] = [[name, params] for name, params in self.universes]
+        out["learners"] = [[name, params] for name, params in self.learners]
+        return out
+
+    @classmethod
+    def from_dict(cls, raw: dict[str, Any]) -> "SweepSpec":
+        """The spec back from ``to_dict`` output (as read from a manifest)."""
+        return cls(**{**raw, "universes": [tuple(u) for u in raw["universes"]],
+                      "learners": [tuple(lrn) for lrn in raw["learners"]]})
+
+
+def _pair(item: Any, where: str) -> Spec:
+    if isinstance(item, str):
+        return item, {}
+    try:
+        name, params = item
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: expected (name, params), got {item!r}") from None
+    if not isinstance(name, str) or not isinstance(params, dict):
+        raise InputError(f"{where}: expected (name: str, params: dict), got {item!r}")
+    return name, dict(params)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One fit: a universe (resolved parameters), a learner, n, a dataset replicate, a restart."""
+
+    universe: str
+    universe_params: str
+    learner: str
+    learner_params: str
+    n: int
+    replicate: int
+    restart: int
+
+    @property
+    def key(self) -> str:
+        """The cell's unique key in the results table."""
+        return (f"{self.universe}{self.universe_params}|{self.learner}{self.learner_params}"
+                f"|n={self.n}|replicate={self.replicate}|restart={self.restart}")
+
+    def data_seed(self, root: int) -> np.random.SeedSequence:
+        """The stream of this cell's dataset, shared by every learner and restart."""
+        return data.cell_seed(root, "data", self.universe, self.universe_params, self.n, self.replicate)
+
+    def learner_seed(self, root: int) -> int:
+        """The seed a non-deterministic learner gets for this replicate and restart (32 bits)."""
+        ss = data.cell_seed(root, "learner", self.universe, self.universe_params, self.n,
+                            self.replicate, self.restart)
+        return int(ss.generate_state(1, np.uint32)[0])
+
+    def bootstrap_seed(self, root: int) -> np.random.SeedSequence:
+        """The stream of this restart's row resample (used when the sweep bootstraps)."""
+        return data.cell_seed(root, "bootstrap", self.universe, self.universe_params, self.n,
+                              self.replicate, self.restart)
+
+
+@dataclass(frozen=True)
+class LearnerPlan:
+    """One learner of a sweep: its parameters, whether the sweep seeds it, and its restarts."""
+
+    name: str
+    params: dict[str, Any]
+    text: str  # canonical(params), as stored in rows
+    seeded: bool
+    restarts: int
+
+
+@dataclass(frozen=True)
+class Task:
+    """Every fit on a batch of datasets of one n and one set of columns: all learners, all
+    their restarts. Datasets are ``(universe, universe_params, n, replicate)``."""
+
+    root: int
+    bootstrap: bool
+    sortnregress: bool
+    learners: tuple[LearnerPlan, ...]
+    datasets: tuple[tuple[str, str, int, int], ...]
+
+    @property
+    def cells(self) -> list[Cell]:
+        """The task's cells, learner by learner."""
+        return [Cell(u, up, lp.name, lp.text, n, rep, r) for lp in self.learners
+                for u, up, n, rep in self.datasets for r in range(lp.restarts)]
+
+
+@dataclass
+class Plan:
+    """A spec expanded: its cells in order, the tasks that fit them, and notes for the user."""
+
+    spec: SweepSpec
+    cells: list[Cell]
+    tasks: list[Task]
+    notes: list[str] = field(default_factory=list)
+    universe_params: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _learner_plan(spec: SweepSpec, name: str, params: dict[str, Any], notes: list[str]) -> LearnerPlan:
+    learners.get(name, **params)  # validates the parameters
+    cls = learners.learner_class(name)
+    seeded = not cls.deterministic and "seed" in cls.param_defaults() and "seed" not in params
+    restarts = spec.restarts
+    if spec.restarts > 1 and not seeded and not spec.bootstrap:
+        why = "is deterministic" if cls.deterministic else "has a fixed seed"
+        which = "restart 1" if spec.restarts == 2 else f"restarts 1..{spec.restarts - 1}"
+        notes.append(f"{name} {why}: {which} would repeat restart 0 on the same data, so only "
+                     "restart 0 is run (bootstrap resampling gives restarts new data)")
+        restarts = 1
+    return LearnerPlan(name, params, canonical(params), seeded, restarts)
+
+
+def plan(spec: SweepSpec) -> Plan:
+    """Expand a spec into cells and batched tasks; unknown universes or learner parameters are
+    InputErrors raised here, before anything runs.
+
+    Tasks group the datasets of one n and one column list (universes with the same columns
+    share tasks), at most ``spec.batch`` datasets each; every learner fits all of a task's
+    datasets, so each dataset is drawn, and its artefact checks computed, once per task.
+    """
+    resolved = []
+    for name, params in spec.universes:
+        u = universes.get(name, **params)
+        resolved.append((u.name, canonical(u.params), tuple(u.observed)))
+    if len(set(resolved)) < len(resolved):
+        raise InputError("--universe: the same universe (with the same parameters) is given twice")
+    notes: list[str] = []
+    lplans = tuple(_learner_plan(spec, name, params, notes) for name, params in spec.learners)
+    if len({(lp.name, lp.text) for lp in lplans}) < len(lplans):
+        raise InputError("--learner: the same learner (with the same parameters) is given twice")
+    cells = [Cell(u, up, lp.name, lp.text, n, rep, r) for u, up, _ in resolved for lp in lplans
+             for n in spec.samples for rep in range(spec.datasets) for r in range(lp.restarts)]
+    groups: dict[tuple[int, tuple[str, ...]], list[tuple[str, str, int, int]]] = {}
+    for n in spec.samples:
+        for u, up, columns in resolved:
+            groups.setdefault((n, columns), []).extend((u, up, n, rep) for rep in range(spec.datasets))
+    tasks = [Task(spec.seed, spec.bootstrap, spec.sortnregress, lplans, tuple(group[i:i + spec.batch]))
+             for group in groups.values() for i in range(0, len(group), spec.batch)]
+    return Plan(spec, cells, tasks, notes, [json.loads(text) for _, text, _ in resolved])
+
+
+# -- the worker side: everything below runs in the executor's processes -----------------------
+
+@lru_cache(maxsize=64)
+def _universe(name: str, params: str) -> universes.Universe:
+    return universes.get(name, **json.loads(params))
+
+
+def cell_data(cell: Cell, root: int, bootstrap: bool = False) -> pd.DataFrame:
+    """The data a cell's learner sees: its dataset, or for a bootstrap restart > 0 a resample
+    of its rows with replacement."""
+    X = _universe(cell.universe, cell.universe_params).sample(cell.n, cell.data_seed(root))
+    if bootstrap and cell.restart > 0:
+        rows = data.rng(cell.bootstrap_seed(root)).integers(0, cell.n, cell.n)
+        X = X.iloc[rows].reset_index(drop=True)
+    return X
+
+
+def _fit(name: str, params: dict[str, Any], seeds: Sequence[int | None],
+         Xs: Sequence[pd.DataFrame]) -> list[Any]:
+    """Fitted learners (or error messages) for each dataset: one ``fit_many`` call when every
+    dataset shares the learner's parameters; one fit per dataset when seeds differ or when the
+    batch raised, so that one bad dataset fails only its own cell."""
+    if all(s is None for s in seeds) and len(Xs) > 1:
+        try:
+            return list(learners.get(name, **params).fit_many(list(Xs)))
+        except FIT_ERRORS:
+            pass  # fitted one by one below
+    out: list[Any] = []
+    for seed, X in zip(seeds, Xs):
+        extra = {} if seed is None else {"seed": seed}
+        try:
+            out.append(learners.get(name, **params, **extra).fit_many([X])[0])
+        except FIT_ERRORS as exc:
+            out.append(f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def _evaluate(truth: np.ndarray, fitted: learners.Learner) -> dict[str, float]:
+    """Every metric of a fit: its graph is ``|weights_| > w_threshold`` (the learner's own
+    thresholding), and AUPR ranks the raw ``|weights_|``."""
+    return metrics.evaluate(truth, fitted.weights_, threshold=fitted.w_threshold)
+
+
+def _dataset_checks(truth: np.ndarray, X: pd.DataFrame) -> dict[str, float]:
+    """The artefact check of one dataset: var- and R^2-sortability (NaN where undefined)."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return metrics.sortability(X.to_numpy(dtype=float), truth)
+        except FIT_ERRORS:
+            return {"var_sortability": math.nan, "r2_sortability": math.nan}
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """Fit every cell of a task and return their result rows (a pure function of the task).
+
+    Each distinct dataset (a bootstrap restart is its own) is drawn once, with its
+    sortabilities and, when asked, the sortnregress baseline; then each learner fits all of
+    its cells in one ``fit_many`` call (one call per cell when the learner is seeded per cell).
+    """
+    def data_key(cell: Cell) -> tuple[Any, ...]:
+        return (cell.universe, cell.universe_params, cell.n, cell.replicate,
+                cell.restart if task.bootstrap else 0)
+
+    cells = task.cells
+    by_key: dict[tuple[Any, ...], Cell] = {}
+    for cell in cells:
+        by_key.setdefault(data_key(cell), cell)
+    Xs = {k: cell_data(c, task.root, task.bootstrap) for k, c in by_key.items()}
+    truths = {k: _universe(c.universe, c.universe_params).true_adjacency() for k, c in by_key.items()}
+    shared = {k: {"seed": data.seed_id(c.data_seed(task.root)), **_dataset_checks(truths[k], Xs[k])}
+              for k, c in by_key.items()}
+    fits: dict[str, Any] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotConvergedWarning)  # recorded as converged = False
+        if task.sortnregress:
+            keys = list(by_key)
+            for k, fitted in zip(keys, _fit(SORTNREGRESS, {}, [None] * len(keys), [Xs[k] for k in keys])):
+                if not isinstance(fitted, str):
+                    shared[k].update({f"{SORTNREGRESS}_{m}": v for m, v in _evaluate(truths[k], fitted).items()})
+        for lp in task.learners:
+            mine = [c for c in cells if c.learner == lp.name and c.learner_params == lp.text]
+            seeds = [c.learner_seed(task.root) if lp.seeded else None for c in mine]
+            results = _fit(lp.name, lp.params, seeds, [Xs[data_key(c)] for c in mine])
+            fits.update({c.key: (seed, fitted) for c, seed, fitted in zip(mine, seeds, results)})
+    rows = []
+    for cell in cells:
+        seed, fitted = fits[cell.key]
+        row: dict[str, Any] = {
+            "cell": cell.key, "universe": cell.universe, "universe_params": cell.universe_params,
+            "learner": cell.learner, "learner_params": cell.learner_params, "n": cell.n,
+            "replicate": cell.replicate, "restart": cell.restart, "learner_seed": seed, "error": "",
+            **shared[data_key(cell)],
+        }
+        if isinstance(fitted, str):
+            row["error"] = fitted
+        else:
+            row.update(_evaluate(truths[data_key(cell)], fitted))
+            info = fitted.info_.as_dict()
+            row.update({k: info[k] for k in INFO})
+        rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()})
+    return rows
+
+
+# -- the driver side ---------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[[int], None]]:
+    """A rich progress bar with an ETA on a terminal (stderr), or a no-op when not a TTY."""
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        yield lambda k: None
+        return
+    from rich.console import Console
+    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                               TimeRemainingColumn)
+
+    columns = (TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("eta"), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        job = bar.add_task("cells", total=total, completed=done)
+        yield lambda k: bar.advance(job, k)
+
+
+def run(spec: SweepSpec, run_dir: str | Path, *, backend: str = "local", jobs: int | None = None,
+        scheduler: Any = None, progress: bool | None = None, command: list[str] | None = None,
+        kind: str = "curve", details: dict[str, Any] | None = None) -> pd.DataFrame:
+    """Run (or resume) a sweep into ``run_dir`` and return all its rows (``runs.load``).
+
+    Cells already in the store are not recomputed; a store made for a different spec or kind is
+    an InputError. Each completed task's rows are committed in one transaction, so killing the
+    process at any moment loses only the tasks still running. The plan's notes (deterministic
+    restarts) are written to the manifest and issued as warnings. ``details`` adds fields to the
+    manifest (not compared on resume); ``kind`` names the run ("curve", "scale").
+    """
+    p = plan(spec)
+    for note in p.notes:
+        warnings.warn(note, UserWarning, stacklevel=2)
+    store = runs.RunStore(run_dir, kind, spec.to_dict(), command=command, notes=p.notes,
+                          details={"universe_params": p.universe_params, **(details or {})},
+                          expected_cells=len(p.cells))
+    try:
+        done = store.done()
+        todo = [t for t in p.tasks if not all(c.key in done for c in t.cells)]
+        ran = 0
+        with _progress(progress, len(p.cells), len(p.cells) - sum(len(t.cells) for t in todo)) as advance:
+            for _, rows in executor.run_tasks(run_task, todo, backend=backend, jobs=jobs,
+                                              scheduler=scheduler):
+                store.write(rows)
+                ran += len(rows)
+                advance(len(rows))
+    except BaseException:
+        store.close()
+        raise
+    store.finish(cells_run=ran)
+    return runs.load(run_dir)
+
+
+# -- summaries ---------------------------------------------------------------------------------
+
+def metric_columns(rows: pd.DataFrame) -> list[str]:
+    """The numeric result columns that summaries cover: metrics, sortability and fit info."""
+    return [c for c in rows.columns if c not in NOT_METRICS
+            and (pd.api.types.is_numeric_dtype(rows[c]) or pd.api.types.is_bool_dtype(rows[c]))]
+
+
+def per_dataset(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (universe, learner, n, replicate): each metric averaged over restarts (failed
+    fits skipped), with ``cells`` and ``failed`` counts."""
+    cols = metric_columns(rows)
+    values = rows[cols].astype(float)
+    values[KEYS + ["n", "replicate"]] = rows[KEYS + ["n", "replicate"]]
+    values["cells"] = 1
+    values["failed"] = (rows["error"].fillna("") != "").astype(int)
+    agg = {c: "mean" for c in cols} | {"cells": "sum", "failed": "sum"}
+    return values.groupby(KEYS + ["n", "replicate"], sort=True).agg(agg).reset_index()
+
+
+def _boot_means(values: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
+    """Means of ``n_boot`` resamples (with replacement) of ``values``; the resample indices
+    depend only on (seed, len(values)), so every group's CI is reproducible on its own."""
+    m = len(values)
+    idx = np.random.default_rng([seed, m]).integers(0, m, (n_boot, m))
+    return values[idx].mean(axis=1)
+
+
+def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
+              seed: int = 0) -> pd.DataFrame:
+    """Per (universe, learner, n) and metric: mean, std and a bootstrap CI over datasets.
+
+    Long format, one row per (universe, universe_params, learner, learner_params, n, metric)
+    with ``mean``, ``std`` (sample standard deviation, ddof=1, over datasets), ``ci_low`` and
+    ``ci_high`` (the (1-level)/2 and (1+level)/2 percentiles of ``n_boot`` bootstrap means of
+    the per-dataset values), ``count`` (datasets with a value), ``cells`` and ``failed``.
+    A dataset's value is its mean over restarts; datasets whose fits all failed are left out.
+    """
+    if not 0 < level < 1:
+        raise InputError(f"level: expected a number in (0, 1), got {level!r}")
+    cols = metric_columns(rows)
+    ds = per_dataset(rows)
+    lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
+    out = []
+    for key, group in ds.groupby(KEYS + ["n"], sort=True):
+        cells, failed = int(group["cells"].sum()), int(group["failed"].sum())
+        for metric in cols:
+            v = group[metric].to_numpy(dtype=float)
+            v = v[~np.isnan(v)]
+            mean = float(v.mean()) if len(v) else math.nan
+            std = float(v.std(ddof=1)) if len(v) > 1 else math.nan
+            if len(v):
+                boot = _boot_means(v, n_boot, seed)
+                ci = float(np.percentile(boot, lo)), float(np.percentile(boot, hi))
+            else:
+                ci = (math.nan, math.nan)
+            out.append((*key, metric, mean, std, *ci, len(v), cells, failed))
+    columns = KEYS + ["n", "metric", "mean", "std", "ci_low", "ci_high", "count", "cells", "failed"]
+    return pd.DataFrame(out, columns=columns)
+
+
+def parse_target(text: str, known: Sequence[str] | None = None) -> tuple[str, str, float]:
+    """Split a target such as ``precision>=0.75`` into (metric, op, value).
+
+    ``op`` is one of >=, <=, >, <. The metric must be one of ``known`` (by default every metric
+    that ``metrics.evaluate`` returns, the sortabilities and the fit info).
+    """
+    m = re.fullmatch(r"\s*([A-Za-z_]\w*)\s*(>=|<=|>|<)\s*([-+]?[0-9.]+(?:[eE][-+]?\d+)?)\s*", text)
+    if not m:
+        raise InputError(f"--target: expected METRIC>=VALUE (or <=, >, <), got {text!r}")
+    metric, op, value = m.group(1), m.group(2), float(m.group(3))
+    known = list(known) if known is not None else known_metrics()
+    if metric not in known:
+        raise InputError(f"--target: unknown metric {metric!r}; expected one of: {', '.join(known)}")
+    return metric, op, value
+
+
+def known_metrics() -> list[str]:
+    """Every metric name a result row can carry: ``metrics.METRICS``, the sortabilities and the
+    fit info."""
+    return [*metrics.METRICS, "var_sortability", "r2_sortability", *INFO]
+
+
+def first_reaching(summary: pd.DataFrame, metric: str, target: float, op: str = ">=") -> pd.DataFrame:
+    """Per (universe, learner): the smallest n whose mean ``metric`` satisfies ``mean op target``
+    (NaN when no n does), from a ``summarise`` table."""
+    if op not in OPS:
+        raise InputError(f"op: expected one of {', '.join(OPS)}, got {op!r}")
+    part = _metric_rows(summary, metric)
+    out = []
+    for key, group in part.groupby(KEYS, sort=True):
+        hits = group.loc[OPS[op](group["mean"], target), "n"]
+        out.append((*key, metric, op, target, float(hits.min()) if len(hits) else math.nan))
+    return pd.DataFrame(out, columns=KEYS + ["metric", "op", "target", "n"])
+
+
+def stable_from(summary: pd.DataFrame, metric: str, tol: float) -> pd.DataFrame:
+    """Per (universe, learner): the n from which the mean curve stays within ``tol`` of its
+    final value.
+
+    The rule: with the sampled sizes n_1 < ... < n_K and mean curve m(n), the final value is
+    m(n_K), and the answer is the smallest n_k such that |m(n_j) - m(n_K)| <= tol for every
+    j >= k (NaN means at n_j are taken as outside the band). It is n_K at worst. The paper
+    eyeballed its "stable" points (about 13.5 samples for two variables, 16 for three).
+    """
+    if not tol >= 0:
+        raise InputError(f"tol: expected a number >= 0, got {tol!r}")
+    part = _metric_rows(summary, metric)
+    out = []
+    for key, group in part.groupby(KEYS, sort=True):
+        group = group.sort_values("n")
+        means, ns = group["mean"].to_numpy(dtype=float), group["n"].to_numpy()
+        final = means[-1]
+        inside = np.abs(means - final) <= tol
+        outside = np.nonzero(~inside)[0]
+        first = ns[outside[-1] + 1] if len(outside) else ns[0]
+        out.append((*key, metric, tol, final, float(first) if inside[-1] else math.nan))
+    return pd.DataFrame(out, columns=KEYS + ["metric", "tol", "final", "n"])
+
+
+def _metric_rows(summary: pd.DataFrame, metric: str) -> pd.DataFrame:
+    if metric not in set(summary["metric"]):
+        raise InputError(f"metric {metric!r} is not in the summary; expected one of: "
+                         f"{', '.join(dict.fromkeys(summary['metric']))}")
+    return summary[summary["metric"] == metric]
+
+
+# -- scale (the paper's Fig 8): samples needed to reach a target, against a parameter ---------
+
+def scale_spec(universe: str, param: str, values: Sequence[Any], learners_: Sequence[Spec], *,
+               max_samples: int = 30, universe_params: dict[str, Any] | None = None,
+               **spec_fields: Any) -> SweepSpec:
+    """The sweep behind ``scale``: the family ``universe`` at each ``param`` value (other
+    parameters from ``universe_params``), every n in 1..max_samples, and the given learners.
+    ``spec_fields`` (datasets, seed, restarts, ...) pass to SweepSpec."""
+    if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 1:
+        raise InputError(f"--max-samples: expected a positive integer, got {max_samples!r}")
+    base = dict(universe_params or {})
+    return SweepSpec(universes=[(universe, {**base, param: v}) for v in values],
+                     learners=list(learners_), samples=list(range(1, max_samples + 1)), **spec_fields)
+
+
+def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int = 1000,
+                      level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+    """Per universe parameter value ``by`` (such as nodes) and learner: the smallest n whose
+    mean metric over datasets meets the target (such as ``precision>=0.75``), with a
+    bootstrap CI.
+
+    The CI resamples the dataset replicates with replacement (the same replicate indices at
+    every n), recomputes each n's mean over them and takes the first n that meets the target;
+    ``ci_low``/``ci_high`` are the (1-level)/2 and (1+level)/2 percentiles of those first-n
+    values (order statistics, so they are sampled sizes). A resample that never meets the
+    target counts as beyond the largest n: ``n`` is NaN when the data never meet it, and a
+    bound is inf when it lies beyond the sampled sizes.
+    """
+    metric, op, value = parse_target(target, known=metric_columns(rows))
+    ds = per_dataset(rows)
+    params = ds["universe_params"].map(json.loads)
+    if not params.map(lambda p: by in p).all():
+        raise InputError(f"--param {by}: not a parameter of every universe in the run")
+    ds[by] = params.map(lambda p: p[by])
+    lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
+    out = []
+    for key, group in ds.groupby(KEYS, sort=True):
+        table = group.pivot(index="replicate", columns="n", values=metric).sort_index(axis=1)
+        ns = table.columns.to_numpy(dtype=float)
+        M = table.to_numpy(dtype=float)  # replicates x sample sizes
+
+        def first(means: np.ndarray) -> np.ndarray:
+            with np.errstate(invalid="ignore"):
+                hit = OPS[op](means, value) & ~np.isnan(means)
+            return np.where(hit.any(axis=-1), ns[np.argmax(hit, axis=-1)], np.inf)
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: failed sizes
+            point = float(first(np.nanmean(M, axis=0)))
+            idx = np.random.default_rng([seed, len(M)]).integers(0, len(M), (n_boot, len(M)))
+            boot = first(np.nanmean(M[idx], axis=1))
+        ci = (float(np.percentile(boot, lo, method="lower")), float(np.percentile(boot, hi, method="higher")))
+        out.append((key[0], group[by].iloc[0], key[2], key[3], metric, op, value,
+                    point if math.isfinite(point) else math.nan, *ci, len(M)))
+    columns = ["universe", by, "learner", "learner_params", "metric", "op", "target", "n",
+               "ci_low", "ci_high", "datasets"]
+    return pd.DataFrame(out, columns=columns).sort_values(["universe", "learner", "learner_params", by],
+                                                           kind="stable").reset_index(drop=True)
+
+
+def scale(universe: str, param: str, values: Sequence[Any], target: str, run_dir: str | Path, *,
+          learners_: Sequence[Spec] = (("notears-lasso", {}),), max_samples: int = 30,
+          universe_params: dict[str, Any] | None = None, n_boot: int = 1000,
+          backend: str = "local", jobs: int | None = None, scheduler: Any = None,
+          progress: bool | None = None, command: list[str] | None = None,
+          **spec_fields: Any) -> pd.DataFrame:
+    """Fig 8: run (or resume) the ``scale_spec`` sweep into ``run_dir`` and return
+    ``samples_to_target`` of its rows; the target is checked before anything runs and is
+    recorded in the manifest (it is analysis, so changing it reuses the stored cells)."""
+    parse_target(target)
+    spec = scale_spec(universe, param, values, learners_, max_samples=max_samples,
+                      universe_params=universe_params, **spec_fields)
+    rows = run(spec, run_dir, backend=backend, jobs=jobs, scheduler=scheduler, progress=progress,
+               command=command, kind="scale", details={"scale": {"param": param, "target": target}})
+    return samples_to_target(rows, target, by=param, n_boot=n_boot, seed=spec.seed)
