@@ -1,0 +1,210 @@
+"""CausalNex 0.12.2 as a reference peer: the library the paper used, run in its own venv.
+
+CausalNex pins numpy < 1.24 and pandas < 2, so it cannot be imported here. ``CausalNexPeer``
+writes a batch of datasets to an ``.npz`` file and the parameters to JSON in a temporary folder,
+runs ``_causalnex_worker.py`` once under the CausalNex venv's python (``python -I``, so nothing of
+this environment leaks in), and reads back, per dataset, the weight matrix (rows causes), the
+adjacency thresholded by CausalNex's own rule, the seconds of the CausalNex call alone (measured
+inside the worker: subprocess start and the ~6 s import of ``causalnex.structure`` are excluded)
+and whether CausalNex warned that it did not converge.
+
+The venv's python is ``$CAUSALBENCH_CAUSALNEX_PYTHON`` if set, else ``.venv-causalnex/bin/python``
+under the repository root (when the package is an editable checkout) or else the current folder.
+``make causalnex-venv`` builds it.
+
+``CausalNexLasso`` ("causalnex-lasso", ``from_pandas_lasso``) and ``CausalNexNotears``
+("causalnex-notears", ``from_pandas``) wrap the peer as bank learners. CausalNex does not centre
+the data; neither do they (unless ``standardize=True``), as in the paper.
+"""
+from __future__ import annotations
+
+import functools
+import json
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any, ClassVar, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..errors import InputError
+from .base import FitInfo, Learner
+
+ENV_VAR = "CAUSALBENCH_CAUSALNEX_PYTHON"
+WORKER = Path(__file__).with_name("_causalnex_worker.py")
+METHODS: dict[str, tuple[str, ...]] = {
+    "from_pandas_lasso": ("beta", "max_iter", "h_tol", "w_threshold", "tabu_edges"),
+    "from_pandas": ("max_iter", "h_tol", "w_threshold", "tabu_edges"),
+}
+
+
+def default_python() -> Path:
+    """The CausalNex venv's python: the env var, else ``.venv-causalnex`` of the checkout or cwd."""
+    if os.environ.get(ENV_VAR):
+        return Path(os.environ[ENV_VAR])
+    root = Path(__file__).resolve().parents[2]
+    base = root if (root / "pyproject.toml").is_file() else Path.cwd()
+    return base / ".venv-causalnex" / "bin" / "python"
+
+
+@functools.lru_cache(maxsize=None)
+def _imports_causalnex(python: str) -> bool:
+    try:
+        return subprocess.run([python, "-I", "-c", "import causalnex"], capture_output=True,
+                              timeout=120).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def _h(W: np.ndarray) -> float:
+    """NOTEARS acyclicity h(W) = tr exp(W o W) - d (0 exactly for a DAG)."""
+    return float(np.trace(expm(W * W)) - W.shape[0])
+
+
+def _check_params(method: str, params: dict[str, Any], where: str = "causalnex peer") -> dict[str, Any]:
+    """Validate the CausalNex parameters and make them JSON-ready; ``where`` opens error messages."""
+    if method not in METHODS:
+        raise InputError(f"{where}: method must be one of {', '.join(METHODS)}, got {method!r}")
+    for key in params:
+        if key not in METHODS[method]:
+            raise InputError(f"{where}: {method} has no parameter {key!r}; "
+                             f"expected one of: {', '.join(METHODS[method])}")
+    if method == "from_pandas_lasso" and "beta" not in params:
+        raise InputError(f"{where}: from_pandas_lasso needs the parameter 'beta'")
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if key == "tabu_edges":
+            out[key] = [[str(a), str(b)] for a, b in value]
+        elif key == "max_iter":
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise InputError(f"{where}: max_iter must be a positive integer, got {value!r}")
+            out[key] = int(value)
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or value < 0:
+                raise InputError(f"{where}: {key} must be a number >= 0, got {value!r}")
+            out[key] = float(value)
+    return out
+
+
+class CausalNexPeer:
+    """Runs CausalNex's NOTEARS on many datasets in one subprocess of the CausalNex venv."""
+
+    def __init__(self, python: str | Path | None = None) -> None:
+        self.python = Path(python) if python is not None else default_python()
+
+    def available(self) -> bool:
+        """Whether the venv's python exists and imports causalnex (checked once per path)."""
+        return self.python.is_file() and _imports_causalnex(str(self.python))
+
+    def fit_many(self, datasets: Sequence[np.ndarray], columns: Sequence[str],
+                 method: str = "from_pandas_lasso", params: dict[str, Any] | None = None,
+                 timeout: float | None = None) -> list[dict[str, Any]]:
+        """Fit every dataset (n_k x d, columns in ``columns`` order) with CausalNex ``method``.
+
+        ``params`` are the keyword arguments of ``from_pandas_lasso(df, beta, max_iter, h_tol,
+        w_threshold, tabu_edges)`` or ``from_pandas(...)``. Returns, per dataset in order, a dict
+        with ``weights`` (d x d, rows causes, unthresholded), ``adjacency`` (int8, the graph the
+        thresholded CausalNex call returns), ``seconds`` (the CausalNex call alone), ``converged``
+        and ``h`` (acyclicity of ``weights``).
+        """
+        request = {"method": method, "columns": [str(c) for c in columns],
+                   "params": _check_params(method, dict(params or {}))}
+        d = len(columns)
+        arrays = [np.asarray(X, dtype=np.float64) for X in datasets]
+        for k, X in enumerate(arrays):
+            if X.ndim != 2 or X.shape[1] != d or X.shape[0] < 1:
+                raise InputError(f"causalnex peer: dataset {k} has shape {X.shape}, expected (n, {d})")
+            if not np.isfinite(X).all():
+                raise InputError(f"causalnex peer: dataset {k} contains NaN or infinite values")
+        if not arrays:
+            return []
+        if not self.available():
+            raise InputError(f"causalnex peer: {self.python} is missing or cannot import causalnex; "
+                             f"run make causalnex-venv or set {ENV_VAR}")
+        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+        with tempfile.TemporaryDirectory(prefix="causalnex-") as tmp:
+            folder = Path(tmp)
+            np.savez(folder / "data.npz", **{f"x{k}": X for k, X in enumerate(arrays)})
+            (folder / "request.json").write_text(json.dumps(request))
+            done = subprocess.run([str(self.python), "-I", str(WORKER), tmp], capture_output=True,
+                                  text=True, timeout=timeout, env=env)
+            if done.returncode != 0:
+                tail = done.stderr.strip().splitlines()[-1:] or ["no error output"]
+                raise RuntimeError(f"CausalNex worker failed (exit {done.returncode}): {tail[0]}")
+            with np.load(folder / "result.npz") as result:
+                weights, adjacency = result["weights"], result["adjacency"]
+                seconds, converged = result["seconds"], result["converged"]
+        return [{"weights": weights[k], "adjacency": adjacency[k], "seconds": float(seconds[k]),
+                 "converged": bool(converged[k]), "h": _h(weights[k])} for k in range(len(arrays))]
+
+
+class _CausalNexLearner(Learner):
+    """A bank learner that hands its fits to the CausalNex peer, one subprocess per batch.
+
+    ``fit`` starts the worker once per call (seconds of overhead); ``fit_many`` sends the whole
+    batch at once. The threshold is applied here by the bank's rule ``|w| > w_threshold``
+    (CausalNex's lasso keeps ``|w| >= w_threshold``; they differ only at exact equality), and
+    forbidden edges become CausalNex ``tabu_edges``, i.e. bounds of zero during the fit.
+    """
+
+    method: ClassVar[str] = ""
+
+    def _peer_params(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        return self._solve_many([X], allowed)[0]
+
+    def _solve_many(self, Xs: list[np.ndarray], allowed: np.ndarray) -> list[tuple[np.ndarray, FitInfo]]:
+        columns = [f"X{i}" for i in range(allowed.shape[0])]
+        tabu = [(columns[i], columns[j]) for i, j in zip(*np.nonzero(~allowed)) if i != j]
+        params = {**self._peer_params(), "w_threshold": 0.0, "tabu_edges": tabu}
+        fits = CausalNexPeer().fit_many(Xs, columns, self.method, params)
+        return [(f["weights"], FitInfo(h=f["h"], converged=f["converged"], seconds=f["seconds"]))
+                for f in fits]
+
+
+class CausalNexLasso(_CausalNexLearner):
+    """CausalNex ``from_pandas_lasso``: NOTEARS with an L1 penalty beta * sum|W|, as the paper ran it.
+
+    Defaults are the paper's call: ``w_threshold=0.8, beta=0.01, max_iter=50`` (h_tol is
+    CausalNex's 1e-8).
+    """
+
+    name: ClassVar[str] = "causalnex-lasso"
+    description: ClassVar[str] = "CausalNex 0.12.2 from_pandas_lasso (reference peer, subprocess)"
+    method: ClassVar[str] = "from_pandas_lasso"
+
+    def __init__(self, *, beta: float = 0.01, max_iter: int = 50, h_tol: float = 1e-8,
+                 w_threshold: float = 0.8, standardize: bool = False,
+                 forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        self.beta, self.max_iter, self.h_tol = beta, max_iter, h_tol
+        _check_params(self.method, self._peer_params(), self.name)
+
+    def _peer_params(self) -> dict[str, Any]:
+        return {"beta": self.beta, "max_iter": self.max_iter, "h_tol": self.h_tol}
+
+
+class CausalNexNotears(_CausalNexLearner):
+    """CausalNex ``from_pandas``: NOTEARS linear with least squares and no penalty.
+
+    Defaults are CausalNex's (``max_iter=100, h_tol=1e-8``) and the NOTEARS paper's threshold 0.3.
+    """
+
+    name: ClassVar[str] = "causalnex-notears"
+    description: ClassVar[str] = "CausalNex 0.12.2 from_pandas, NOTEARS linear (reference peer, subprocess)"
+    method: ClassVar[str] = "from_pandas"
+
+    def __init__(self, *, max_iter: int = 100, h_tol: float = 1e-8, w_threshold: float = 0.3,
+                 standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        self.max_iter, self.h_tol = max_iter, h_tol
+        _check_params(self.method, self._peer_params(), self.name)
+
+    def _peer_params(self) -> dict[str, Any]:
+        return {"max_iter": self.max_iter, "h_tol": self.h_tol}
