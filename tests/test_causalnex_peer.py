@@ -22,22 +22,20 @@ def paper_data(n: int, seed: int) -> np.ndarray:
     return np.c_[texture, shape, texture].astype(np.float64)
 
 
-@pytest.fixture(scope="module")
-def paper_fits() -> tuple[list[np.ndarray], list[dict]]:
-    datasets = [paper_data(30, seed) for seed in range(5)]
-    return datasets, CausalNexPeer().fit_many(datasets, COLUMNS, "from_pandas_lasso", PAPER)
-
-
 @pytest.mark.causalnex
 @needs_venv
-def test_peer_round_trips_and_finds_texture_movability(paper_fits):
-    datasets, fits = paper_fits
+def test_peer_round_trips_and_finds_texture_movability():
+    """One worker call: five 3-column datasets and, unnamed, one 2-column (texture, movability)."""
+    datasets = [paper_data(30, seed) for seed in range(5)] + [paper_data(30, 5)[:, [0, 2]]]
+    fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso", PAPER)
     assert len(fits) == len(datasets)
-    for fit in fits:
+    for X, fit in zip(datasets, fits):
         W, A = fit["weights"], fit["adjacency"]
-        assert W.shape == A.shape == (3, 3) and np.isfinite(W).all()
+        d = X.shape[1]
+        assert W.shape == A.shape == (d, d) and np.isfinite(W).all()
         np.testing.assert_array_equal(A, (np.abs(W) >= PAPER["w_threshold"]) & (W != 0))
-        assert A[0, 2] + A[2, 0] == 1  # the texture - movability edge, in one direction
+        if d == 3:  # with two identical columns NOTEARS can stall at the symmetric W = 0 point
+            assert A[0, 2] + A[2, 0] == 1  # the texture - movability edge, in one direction
         assert fit["seconds"] > 0 and isinstance(fit["converged"], bool)
         assert fit["h"] >= 0
 

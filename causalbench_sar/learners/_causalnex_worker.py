@@ -5,11 +5,11 @@ numpy, pandas and causalnex, never causalbench_sar. Usage::
 
     python _causalnex_worker.py DIR
 
-``DIR/request.json`` holds ``{"method": "from_pandas_lasso" | "from_pandas", "columns": [...],
-"params": {...}}`` and ``DIR/data.npz`` the datasets ``x0, x1, ...`` (n_k x d). The worker
-writes ``DIR/result.npz``: ``weights`` (k x d x d, rows causes), ``adjacency`` (k x d x d, 0/1),
-``seconds`` (k, wall time of each CausalNex call alone) and ``converged`` (k, False where
-CausalNex warned "Failed to converge").
+``DIR/request.json`` holds ``{"method": "from_pandas_lasso" | "from_pandas", "columns":
+[[names of dataset 0], ...], "params": {...}}`` and ``DIR/data.npz`` the datasets ``x0, x1, ...``
+(n_k x d_k). The worker writes ``DIR/result.npz``: ``weights{k}`` (d_k x d_k, rows causes),
+``adjacency{k}`` (0/1), ``seconds`` (wall time of each CausalNex call alone) and ``converged``
+(False where CausalNex warned "Failed to converge").
 
 Each fit calls CausalNex with ``w_threshold=0`` so that every non-zero weight reaches the
 StructureModel, then applies the requested threshold with CausalNex's own rule: CausalNex
@@ -59,19 +59,17 @@ def main(directory: str) -> None:
     request = json.loads((folder / "request.json").read_text())
     method = request["method"]
     fit = {"from_pandas_lasso": from_pandas_lasso, "from_pandas": from_pandas}[method]
-    columns = request["columns"]
     with np.load(folder / "data.npz") as archive:
         datasets = [archive[f"x{k}"] for k in range(len(archive.files))]
-    results = [fit_one(fit, X, columns, request["params"], method == "from_pandas_lasso")
-               for X in datasets]
-    d = len(columns)
-    np.savez(
-        folder / "result.npz",
-        weights=np.array([r[0] for r in results]).reshape(len(results), d, d),
-        adjacency=np.array([r[1] for r in results], dtype=np.int8).reshape(len(results), d, d),
-        seconds=np.array([r[2] for r in results], dtype=np.float64),
-        converged=np.array([r[3] for r in results], dtype=bool),
-    )
+    lasso = method == "from_pandas_lasso"
+    results = [fit_one(fit, X, names, request["params"], lasso)
+               for X, names in zip(datasets, request["columns"])]
+    arrays = {}
+    for k, (W, adjacency, _, _) in enumerate(results):
+        arrays[f"weights{k}"], arrays[f"adjacency{k}"] = W, adjacency
+    np.savez(folder / "result.npz", **arrays,
+             seconds=np.array([r[2] for r in results], dtype=np.float64),
+             converged=np.array([r[3] for r in results], dtype=bool))
 
 
 if __name__ == "__main__":

@@ -98,31 +98,36 @@ class CausalNexPeer:
         """Whether the venv's python exists and imports causalnex (checked once per path)."""
         return self.python.is_file() and _imports_causalnex(str(self.python))
 
-    def fit_many(self, datasets: Sequence[np.ndarray], columns: Sequence[str],
+    def fit_many(self, datasets: Sequence[np.ndarray], columns: Sequence[str] | None = None,
                  method: str = "from_pandas_lasso", params: dict[str, Any] | None = None,
                  timeout: float | None = None) -> list[dict[str, Any]]:
-        """Fit every dataset (n_k x d, columns in ``columns`` order) with CausalNex ``method``.
+        """Fit every dataset (n_k x d_k) with CausalNex ``method``, all in one subprocess.
 
-        ``params`` are the keyword arguments of ``from_pandas_lasso(df, beta, max_iter, h_tol,
-        w_threshold, tabu_edges)`` or ``from_pandas(...)``. Returns, per dataset in order, a dict
-        with ``weights`` (d x d, rows causes, unthresholded), ``adjacency`` (int8, the graph the
-        thresholded CausalNex call returns), ``seconds`` (the CausalNex call alone), ``converged``
-        and ``h`` (acyclicity of ``weights``).
+        ``columns`` names the columns of every dataset (they must then all have that width);
+        ``None`` names them X0, X1, ... per dataset, so widths may differ. ``params`` are the
+        keyword arguments of ``from_pandas_lasso(df, beta, max_iter, h_tol, w_threshold,
+        tabu_edges)`` or ``from_pandas(...)``. Returns, per dataset in order, a dict with
+        ``weights`` (d x d, rows causes, unthresholded), ``adjacency`` (int8, the graph the
+        thresholded CausalNex call returns), ``seconds`` (the CausalNex call alone),
+        ``converged`` and ``h`` (acyclicity of ``weights``).
         """
-        request = {"method": method, "columns": [str(c) for c in columns],
-                   "params": _check_params(method, dict(params or {}))}
-        d = len(columns)
+        checked = _check_params(method, dict(params or {}))
         arrays = [np.asarray(X, dtype=np.float64) for X in datasets]
+        names = []
         for k, X in enumerate(arrays):
-            if X.ndim != 2 or X.shape[1] != d or X.shape[0] < 1:
-                raise InputError(f"causalnex peer: dataset {k} has shape {X.shape}, expected (n, {d})")
+            width = len(columns) if columns is not None else (X.shape[1] if X.ndim == 2 else 0)
+            if X.ndim != 2 or X.shape[0] < 1 or width < 1 or X.shape[1] != width:
+                raise InputError(f"causalnex peer: dataset {k} has shape {X.shape}, "
+                                 f"expected (n, {width or 'd'}) with n, d >= 1")
             if not np.isfinite(X).all():
                 raise InputError(f"causalnex peer: dataset {k} contains NaN or infinite values")
+            names.append([str(c) for c in columns] if columns is not None else [f"X{i}" for i in range(width)])
         if not arrays:
             return []
         if not self.available():
             raise InputError(f"causalnex peer: {self.python} is missing or cannot import causalnex; "
                              f"run make causalnex-venv or set {ENV_VAR}")
+        request = {"method": method, "columns": names, "params": checked}
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
         with tempfile.TemporaryDirectory(prefix="causalnex-") as tmp:
             folder = Path(tmp)
@@ -134,10 +139,12 @@ class CausalNexPeer:
                 tail = done.stderr.strip().splitlines()[-1:] or ["no error output"]
                 raise RuntimeError(f"CausalNex worker failed (exit {done.returncode}): {tail[0]}")
             with np.load(folder / "result.npz") as result:
-                weights, adjacency = result["weights"], result["adjacency"]
-                seconds, converged = result["seconds"], result["converged"]
-        return [{"weights": weights[k], "adjacency": adjacency[k], "seconds": float(seconds[k]),
-                 "converged": bool(converged[k]), "h": _h(weights[k])} for k in range(len(arrays))]
+                out = [{"weights": result[f"weights{k}"], "adjacency": result[f"adjacency{k}"],
+                        "seconds": float(result["seconds"][k]), "converged": bool(result["converged"][k])}
+                       for k in range(len(arrays))]
+        for fit in out:
+            fit["h"] = _h(fit["weights"])
+        return out
 
 
 class _CausalNexLearner(Learner):
