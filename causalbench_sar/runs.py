@@ -12,6 +12,7 @@ git commit, seeds and times. It is replaced atomically (write, then rename).
 from __future__ import annotations
 
 import datetime as _dt
+import fcntl
 import json
 import math
 import os
@@ -30,6 +31,7 @@ from .errors import InputError
 
 RESULTS = "results.sqlite"
 MANIFEST = "manifest.json"
+LOCK = ".lock"
 PACKAGES = ("causalbench_sar", "numpy", "scipy", "pandas", "networkx", "torch", "cdt", "gadjid",
             "CausalDisco", "joblib", "dask", "distributed", "gymnasium", "stable-baselines3")
 # Columns every results table starts with, and their SQLite types; metric columns are REAL.
@@ -142,6 +144,22 @@ class RunStore:
         spec = json.loads(json.dumps(spec, default=_json_default))
         command = list(sys.argv if command is None else command)
         started = now()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        # One writer per run directory; the OS drops the lock when the process dies, even by kill -9.
+        self._lock = open(self.dir / LOCK, "w")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise InputError(f"--run-dir {self.dir}: in use by another running sweep") from None
+        try:
+            self._open(kind, spec, command, started, notes, details, expected_cells)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _open(self, kind: str, spec: dict[str, Any], command: list[str], started: str,
+              notes: Iterable[str], details: Mapping[str, Any] | None, expected_cells: int | None) -> None:
         if (self.dir / MANIFEST).exists():
             manifest = read_manifest(self.dir)
             old = {"kind": manifest.get("kind"), "spec": manifest.get("spec")}
@@ -150,7 +168,6 @@ class RunStore:
                                  f"({_first_difference(old, {'kind': kind, 'spec': spec})}); "
                                  "use another --run-dir")
         else:
-            self.dir.mkdir(parents=True, exist_ok=True)
             manifest = {"kind": kind, "spec": spec, "created": started, "command": command,
                         "seed": spec.get("seed"), "versions": package_versions(), "git": git_commit(),
                         "history": []}
@@ -199,8 +216,9 @@ class RunStore:
         self.close()
 
     def close(self) -> None:
-        """Close the database connection."""
+        """Close the database connection and release the directory."""
         self.con.close()
+        self._lock.close()
 
 
 def load(run_dir: str | Path) -> pd.DataFrame:

@@ -50,6 +50,10 @@ OPS: dict[str, Callable[[Any, Any], Any]] = {">=": operator.ge, "<=": operator.l
 FIT_ERRORS = (InputError, ArithmeticError, np.linalg.LinAlgError)
 
 
+class RepeatedRestartWarning(UserWarning):
+    """Restarts of a deterministic learner on the same data would repeat one fit; not run."""
+
+
 def canonical(params: dict[str, Any]) -> str:
     """Parameters as compact JSON with sorted keys: the text form stored in rows and cell keys."""
     return json.dumps(params, sort_keys=True, separators=(",", ":"), default=str)
@@ -394,7 +398,7 @@ def run(spec: SweepSpec, run_dir: str | Path, *, backend: str = "local", jobs: i
     """
     p = plan(spec)
     for note in p.notes:
-        warnings.warn(note, UserWarning, stacklevel=2)
+        warnings.warn(note, RepeatedRestartWarning, stacklevel=2)
     store = runs.RunStore(run_dir, kind, spec.to_dict(), command=command, notes=p.notes,
                           details={"universe_params": p.universe_params, **(details or {})},
                           expected_cells=len(p.cells))

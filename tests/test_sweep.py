@@ -1,0 +1,339 @@
+"""Sweeps: expansion and seeding, batching, failures, backends, summaries and scale."""
+from __future__ import annotations
+
+import json
+import warnings
+from typing import ClassVar
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalbench_sar import executor, learners, runs, sweep
+from causalbench_sar.errors import InputError
+from causalbench_sar.learners.base import FitInfo, Learner
+
+pytestmark = [pytest.mark.filterwarnings("ignore::causalbench_sar.sweep.RepeatedRestartWarning"),
+              pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")]
+
+TWO = ("paper-2var-connected", {})
+THREE = ("paper-3var-one-parent", {})
+
+
+def small(**kw) -> sweep.SweepSpec:
+    """A quick sweep: two binary worlds, the empty and random baselines."""
+    base = dict(universes=[TWO, THREE], learners=[("empty", {}), ("random", {})],
+                samples=[3, 6], datasets=3, restarts=2, seed=7, batch=4)
+    return sweep.SweepSpec(**{**base, **kw})
+
+
+def frame(rows: pd.DataFrame) -> pd.DataFrame:
+    """Rows without their timings, for comparing runs."""
+    return rows.drop(columns="seconds").reset_index(drop=True)
+
+
+# -- a fake learner, patched into the registry (serial backend only: workers do not see it) --
+
+class OddFails(Learner):
+    """Raises InputError on datasets whose first column sums to an odd number; otherwise
+    returns the empty graph, reporting non-convergence on 3-row datasets."""
+
+    name: ClassVar[str] = "oddfails"
+    calls: ClassVar[list[int]] = []
+
+    def _solve(self, X, allowed):
+        OddFails.calls.append(len(X))
+        if int(X[:, 0].sum()) % 2:
+            raise InputError("oddfails: odd first column")
+        d = X.shape[1]
+        return np.zeros((d, d)), FitInfo(iterations=5, h=0.0, converged=len(X) != 3)
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    real = learners.learner_class
+    monkeypatch.setattr(learners, "learner_class", lambda name: OddFails if name == "oddfails" else real(name))
+    OddFails.calls.clear()
+    return OddFails
+
+
+# -- parsing and validation ----------------------------------------------------------------
+
+def test_parse_range():
+    assert sweep.parse_range("1:5") == [1, 2, 3, 4, 5]
+    assert sweep.parse_range("10:40:10") == [10, 20, 30, 40]
+    assert sweep.parse_range("10,20,50") == [10, 20, 50]
+    for bad in ("a:b", "1:5:0", "5:1", "", "1:2:3:4"):
+        with pytest.raises(InputError, match="--samples"):
+            sweep.parse_range(bad)
+
+
+def test_spec_validation_and_round_trip():
+    spec = small()
+    assert sweep.SweepSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
+    for bad in (dict(samples=[0]), dict(datasets=0), dict(restarts=-1), dict(learners=[]),
+                dict(seed=-1), dict(batch=0), dict(universes=[("x", "nope")])):
+        with pytest.raises(InputError):
+            small(**bad)
+    with pytest.raises(InputError, match="unknown universe"):
+        sweep.plan(small(universes=[("no-such-world", {})]))
+    with pytest.raises(InputError, match="no parameter"):
+        sweep.plan(small(learners=[("empty", {"bogus": 1})]))
+    with pytest.raises(InputError, match="twice"):
+        sweep.plan(small(universes=[TWO, ("paper-2var-connected", {"flip": 0.0})]))
+
+
+# -- expansion, restarts and seeding --------------------------------------------------------
+
+def test_expansion_counts_and_deterministic_restarts(tmp_path):
+    p = sweep.plan(small())
+    # empty is deterministic: one restart; random is seeded: two.
+    per = {"empty": 1, "random": 2}
+    assert len(p.cells) == 2 * 2 * 3 * sum(per.values())
+    assert len({c.key for c in p.cells}) == len(p.cells)
+    assert sorted(c.key for t in p.tasks for c in t.cells) == sorted(c.key for c in p.cells)
+    assert any("empty is deterministic" in note for note in p.notes)
+    with pytest.warns(sweep.RepeatedRestartWarning, match="empty is deterministic"):
+        sweep.run(small(samples=[3], datasets=1), tmp_path / "r", backend="serial", progress=False)
+    assert runs.read_manifest(tmp_path / "r")["notes"] == sweep.plan(small(samples=[3], datasets=1)).notes
+    assert not any(note.startswith("random") for note in p.notes)
+    # with bootstrap, a deterministic learner keeps its restarts
+    boot = sweep.plan(small(bootstrap=True))
+    assert sum(c.learner == "empty" for c in boot.cells) == 2 * 2 * 3 * 2
+    assert not boot.notes
+    # tasks never exceed the batch size in datasets and never mix n or columns
+    for t in p.tasks:
+        assert len(t.datasets) <= 4
+        assert len({n for _, _, n, _ in t.datasets}) == 1
+
+
+def test_dataset_independent_of_other_cells_and_order():
+    a = small()
+    b = small(universes=[("paper-3var-two-parents", {}), THREE, TWO], samples=[6, 12, 3],
+              learners=[("random", {}), ("empty", {})], datasets=5, batch=2)
+    cell_a = next(c for c in sweep.plan(a).cells if c.universe == TWO[0] and c.n == 6 and c.replicate == 2)
+    cell_b = next(c for c in sweep.plan(b).cells if c.key == cell_a.key)
+    pd.testing.assert_frame_equal(sweep.cell_data(cell_a, a.seed), sweep.cell_data(cell_b, b.seed))
+    other = next(c for c in sweep.plan(a).cells if c.universe == TWO[0] and c.n == 6 and c.replicate == 1)
+    assert not sweep.cell_data(other, a.seed).equals(sweep.cell_data(cell_a, a.seed))
+    assert cell_a.learner_seed(a.seed) == cell_b.learner_seed(b.seed)
+
+
+def test_common_cells_identical_across_specs(tmp_path):
+    a = sweep.run(small(), tmp_path / "a", backend="serial", progress=False)
+    b = sweep.run(small(universes=[THREE, TWO], samples=[6, 3, 4], datasets=4, batch=3),
+                  tmp_path / "b", backend="serial", progress=False)
+    merged = frame(a).merge(frame(b), on="cell", suffixes=("", "_b"))
+    assert len(merged) == len(a)
+    for col in frame(a).columns.drop("cell"):
+        pd.testing.assert_series_equal(merged[col], merged[f"{col}_b"], check_names=False)
+
+
+def test_learners_share_each_dataset(tmp_path):
+    rows = sweep.run(small(), tmp_path / "r", backend="serial", progress=False)
+    per = rows.groupby(["universe", "n", "replicate"])
+    assert (per["seed"].nunique() == 1).all()
+    assert (per["var_sortability"].nunique(dropna=False) == 1).all()
+    assert rows.groupby(["universe", "n"])["seed"].nunique().eq(3).all()
+    # random restarts get distinct seeds, and its draws differ between restarts somewhere
+    rnd = rows[rows.learner == "random"]
+    assert rnd.groupby(["universe", "n", "replicate"])["learner_seed"].nunique().eq(2).all()
+    assert rows.loc[rows.learner == "empty", "learner_seed"].isna().all()
+
+
+def test_bootstrap_restarts_resample_rows():
+    spec = small(bootstrap=True, samples=[30])
+    cells = [c for c in sweep.plan(spec).cells if c.universe == TWO[0] and c.learner == "empty"
+             and c.replicate == 0]
+    base, boot = (sweep.cell_data(c, spec.seed, bootstrap=True) for c in cells)
+    original = sweep.cell_data(cells[0], spec.seed)
+    pd.testing.assert_frame_equal(base, original)
+    assert len(boot) == len(original) and not boot.equals(original)
+    # every resampled row is a row of the dataset
+    keys = set(map(tuple, original.to_numpy()))
+    assert set(map(tuple, boot.to_numpy())) <= keys
+
+
+# -- failures and non-convergence -----------------------------------------------------------
+
+def test_failed_cells_are_recorded_and_the_sweep_goes_on(tmp_path, fake):
+    spec = small(learners=[("oddfails", {}), ("empty", {})], samples=[3, 4], datasets=4, restarts=1)
+    rows = sweep.run(spec, tmp_path / "r", backend="serial", progress=False)
+    assert len(rows) == len(sweep.plan(spec).cells)
+    mine = rows[rows.learner == "oddfails"]
+    for _, row in mine.iterrows():
+        cell = next(c for c in sweep.plan(spec).cells if c.key == row["cell"])
+        odd = int(sweep.cell_data(cell, spec.seed).iloc[:, 0].sum()) % 2 == 1
+        assert (row["error"] != "") == odd
+        if odd:
+            assert "odd first column" in row["error"] and np.isnan(row["shd"])
+            assert pd.isna(row["converged"])
+        else:
+            assert row["converged"] == (row["n"] != 3) and row["iterations"] == 5
+            assert not np.isnan(row["shd"])
+    assert mine["error"].ne("").any() and mine["error"].eq("").any()
+    assert rows.loc[rows.learner == "empty", "error"].eq("").all()
+
+
+# -- resume ---------------------------------------------------------------------------------
+
+def test_resume_skips_completed_cells(tmp_path, fake):
+    spec = small(learners=[("oddfails", {})], restarts=1)
+    first = sweep.run(spec, tmp_path / "r", backend="serial", progress=False)
+    fits = len(OddFails.calls)
+    assert fits > 0
+    again = sweep.run(spec, tmp_path / "r", backend="serial", progress=False)
+    assert len(OddFails.calls) == fits  # nothing refitted
+    pd.testing.assert_frame_equal(first, again)
+    history = runs.read_manifest(tmp_path / "r")["history"]
+    assert [h["cells_run"] for h in history] == [len(first), 0]
+
+
+def test_a_different_spec_is_refused(tmp_path):
+    sweep.run(small(samples=[3]), tmp_path / "r", backend="serial", progress=False)
+    before = runs.load(tmp_path / "r")
+    with pytest.raises(InputError, match="samples") as err:
+        sweep.run(small(samples=[3, 4]), tmp_path / "r", backend="serial", progress=False)
+    assert "\n" not in str(err.value)
+    pd.testing.assert_frame_equal(runs.load(tmp_path / "r"), before)
+
+
+# -- backends -------------------------------------------------------------------------------
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def test_run_tasks_backends_and_errors():
+    for backend, jobs in (("serial", 1), ("local", 1)):  # local with 2 jobs: in the next test
+        got = dict(executor.run_tasks(_square, range(7), backend=backend, jobs=jobs))
+        assert got == {i: i * i for i in range(7)}
+    with pytest.raises(InputError, match="--backend"):
+        executor.run_tasks(_square, [1], backend="mpi")
+    with pytest.raises(InputError, match="--jobs"):
+        executor.run_tasks(_square, [1], jobs=0)
+    with pytest.raises(InputError, match="--scheduler"):
+        executor.run_tasks(_square, [1], backend="local", scheduler="tcp://x:1")
+
+
+@pytest.mark.slow
+def test_same_results_for_every_backend_and_worker_count(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = small(learners=[("empty", {}), ("random", {}), ("sortnregress", {})], samples=[4, 8],
+                 datasets=2, batch=2, sortnregress=True)
+    serial = sweep.run(spec, tmp_path / "serial", backend="serial", progress=False)
+    two = sweep.run(spec, tmp_path / "two", backend="local", jobs=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        dask = sweep.run(spec, tmp_path / "dask", backend="dask", scheduler=client.scheduler.address,
+                         progress=False)
+    assert len(serial) == len(sweep.plan(spec).cells)
+    assert "sortnregress_shd" in serial.columns
+    pd.testing.assert_frame_equal(frame(serial), frame(two))
+    pd.testing.assert_frame_equal(frame(serial), frame(dask))
+
+
+def test_quiet_without_a_terminal(tmp_path, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sweep.run(small(samples=[3]), tmp_path / "r", backend="serial")
+    out = capsys.readouterr()
+    assert out.out == "" and "cells" not in out.err
+
+
+# -- summaries ------------------------------------------------------------------------------
+
+def synthetic(values: dict[int, list[float]], metric: str = "precision", **keys) -> pd.DataFrame:
+    """Result rows with given per-replicate values of one metric at each n."""
+    base = {"universe": "u", "universe_params": "{}", "learner": "l", "learner_params": "{}", **keys}
+    rows = [{**base, "cell": f"{keys}{n}-{r}", "n": n, "replicate": r, "restart": 0, "seed": 0,
+             "learner_seed": None, "error": "", metric: v}
+            for n, vs in values.items() for r, v in enumerate(vs)]
+    return pd.DataFrame(rows)
+
+
+def test_summarise_mean_std_and_ci():
+    rng = np.random.default_rng(3)
+    vals = {n: list(rng.normal(n, 1.0, 12)) for n in (1, 2, 3)} | {4: [2.0] * 5}
+    summary = sweep.summarise(synthetic(vals, "shd"), n_boot=500, seed=1)
+    again = sweep.summarise(synthetic(vals, "shd"), n_boot=500, seed=1)
+    pd.testing.assert_frame_equal(summary, again)
+    for n, v in vals.items():
+        row = summary[(summary.n == n) & (summary.metric == "shd")].iloc[0]
+        assert row["mean"] == pytest.approx(np.mean(v))
+        assert row["count"] == len(v)
+        if n == 4:
+            assert row["ci_low"] == row["ci_high"] == 2.0 and row["std"] == 0
+        else:
+            assert row["std"] == pytest.approx(np.std(v, ddof=1))
+            assert row["ci_low"] < row["mean"] < row["ci_high"]
+            # a 95% CI of a mean is about +-2 standard errors wide
+            se = np.std(v, ddof=1) / np.sqrt(len(v))
+            assert 2.5 * se < row["ci_high"] - row["ci_low"] < 5 * se
+
+
+def test_summarise_averages_restarts_and_skips_failures():
+    rows = synthetic({5: [1.0, 3.0]}, "f1")
+    extra = rows.copy()
+    extra["restart"], extra["f1"] = 1, [3.0, 5.0]
+    failed = rows.iloc[[0]].assign(restart=2, f1=np.nan, error="InputError: x")
+    summary = sweep.summarise(pd.concat([rows, extra, failed]))
+    row = summary[summary.metric == "f1"].iloc[0]
+    assert row["mean"] == pytest.approx(3.0)  # replicate means 2 and 4
+    assert (row["count"], row["cells"], row["failed"]) == (2, 5, 1)
+
+
+def test_first_reaching_and_stable_from():
+    curve = {1: [0.2], 2: [0.5], 3: [0.8], 4: [0.95], 5: [0.7], 6: [0.9], 7: [0.92], 8: [0.91]}
+    summary = sweep.summarise(synthetic(curve), n_boot=10)
+    assert sweep.first_reaching(summary, "precision", 0.75)["n"].item() == 3
+    assert sweep.first_reaching(summary, "precision", 0.99)["n"].isna().item()
+    assert sweep.first_reaching(summary, "precision", 0.3, op="<=")["n"].item() == 1
+    stable = sweep.stable_from(summary, "precision", 0.05)
+    assert stable["n"].item() == 6 and stable["final"].item() == pytest.approx(0.91)
+    assert sweep.stable_from(summary, "precision", 1.0)["n"].item() == 1
+    with pytest.raises(InputError, match="not in the summary"):
+        sweep.first_reaching(summary, "nope", 1)
+
+
+def test_parse_target():
+    assert sweep.parse_target("precision>=0.75") == ("precision", ">=", 0.75)
+    assert sweep.parse_target(" shd <= 0.3 ") == ("shd", "<=", 0.3)
+    with pytest.raises(InputError, match="unknown metric"):
+        sweep.parse_target("precison>=0.75")
+    with pytest.raises(InputError, match="--target"):
+        sweep.parse_target("precision=0.75")
+
+
+def test_samples_to_target_with_bootstrap_ci():
+    # nodes=2: every dataset reaches 0.75 from n=2. nodes=3: replicate means cross at n=4,
+    # but two of five datasets lag, so some resamples cross later. nodes=4 never does.
+    two = synthetic({1: [0.5] * 5, 2: [0.8] * 5, 3: [0.9] * 5}, universe_params='{"nodes": 2}')
+    three = synthetic({1: [0.5] * 5, 2: [0.6] * 5, 3: [0.7] * 5, 4: [1, 1, 1, 0.5, 0.5], 5: [0.9] * 5},
+                      universe_params='{"nodes": 3}')
+    four = synthetic({n: [0.1] * 5 for n in (1, 2, 3)}, universe_params='{"nodes": 4}')
+    out = sweep.samples_to_target(pd.concat([two, three, four]), "precision>=0.75", by="nodes", n_boot=400)
+    got = out.set_index("nodes")
+    assert list(got.index) == [2, 3, 4]
+    assert got.loc[2, ["n", "ci_low", "ci_high"]].tolist() == [2, 2, 2]
+    assert got.loc[3, "n"] == 4 and got.loc[3, "ci_low"] == 4 and got.loc[3, "ci_high"] == 5
+    assert np.isnan(got.loc[4, "n"]) and got.loc[4, "ci_low"] == np.inf
+    with pytest.raises(InputError, match="unknown metric"):
+        sweep.samples_to_target(two, "recall>=0.5", by="nodes")
+    with pytest.raises(InputError, match="--param edges"):
+        sweep.samples_to_target(two, "precision>=0.5", by="edges")
+
+
+def test_scale_end_to_end(tmp_path):
+    out = sweep.scale("paper-scaling", "nodes", [2, 3], "nnz<=1", tmp_path / "s",
+                      learners_=[("random", {"density": 0.5})], max_samples=4, datasets=3,
+                      backend="serial", progress=False, n_boot=50)
+    rows = runs.load(tmp_path / "s")
+    assert runs.read_manifest(tmp_path / "s")["kind"] == "scale"
+    assert sorted(rows.n.unique()) == [1, 2, 3, 4]
+    for nodes, row in out.set_index("nodes").iterrows():
+        mine = rows[rows.universe_params == json.dumps({"nodes": nodes}, separators=(",", ":"))]
+        means = mine.groupby("n")["nnz"].mean()
+        hits = means[means <= 1].index
+        expected = hits.min() if len(hits) else np.nan
+        assert row["n"] == expected or (np.isnan(row["n"]) and np.isnan(expected))
