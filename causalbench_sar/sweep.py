@@ -11,9 +11,12 @@ did; the sweep says so in a note and runs restart 0 only. With ``bootstrap`` a r
 instead fits a resample of the dataset's rows, drawn with replacement from
 ``cell_seed(root, "bootstrap", ..., replicate, r)``; restart 0 is always the dataset itself.
 
-Batching. Cells of one learner, one n and the same columns are fitted together through
-``fit_many`` in tasks of at most ``spec.batch`` cells. The grouping depends on the spec alone
-(never on workers or on what is already stored), so a resumed sweep fits the same batches.
+Batching. A task holds up to ``spec.batch`` datasets of one n and one column list (universes
+with the same columns share tasks) and every cell on them: each dataset is drawn, and its
+artefact checks computed, once, and each learner fits all of its cells in the task with one
+``fit_many`` call. The grouping depends on the spec alone (never on workers or on what is
+already stored), and a task's rows are committed together, so a resumed sweep refits exactly
+the batches that were lost and gets the same numbers.
 
 Summaries treat the dataset as the unit: restarts are first averaged within a replicate.
 """

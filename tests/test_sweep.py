@@ -223,14 +223,19 @@ def test_same_results_for_every_backend_and_worker_count(tmp_path):
                  datasets=2, batch=2, sortnregress=True)
     serial = sweep.run(spec, tmp_path / "serial", backend="serial", progress=False)
     two = sweep.run(spec, tmp_path / "two", backend="local", jobs=2, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        dask = sweep.run(spec, tmp_path / "dask", backend="dask", scheduler=client.scheduler.address,
-                         progress=False)
+    # no scheduler: run_tasks makes (and closes) a LocalCluster of two worker processes
+    dask = sweep.run(spec, tmp_path / "dask", backend="dask", jobs=2, progress=False)
     assert len(serial) == len(sweep.plan(spec).cells)
     assert "sortnregress_shd" in serial.columns
     pd.testing.assert_frame_equal(frame(serial), frame(two))
     pd.testing.assert_frame_equal(frame(serial), frame(dask))
+
+
+def test_dask_scheduler_address():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        got = dict(executor.run_tasks(_square, range(5), backend="dask", scheduler=cluster.scheduler_address))
+    assert got == {i: i * i for i in range(5)}
 
 
 def test_quiet_without_a_terminal(tmp_path, capsys):
