@@ -217,7 +217,8 @@ class Plan:
     cells: list[Cell]
     tasks: list[Task]
     notes: list[str] = field(default_factory=list)
-    universe_params: list[dict[str, Any]] = field(default_factory=list)
+    universe_params: list[dict[str, Any]] = field(default_factory=list)  # resolved, defaults included
+    learner_params: list[dict[str, Any]] = field(default_factory=list)  # resolved, defaults included
 
 
 def _learner_plan(spec: SweepSpec, name: str, params: dict[str, Any], notes: list[str]) -> LearnerPlan:
@@ -260,7 +261,10 @@ def plan(spec: SweepSpec) -> Plan:
             groups.setdefault((n, columns), []).extend((u, up, n, rep) for rep in range(spec.datasets))
     tasks = [Task(spec.seed, spec.bootstrap, spec.sortnregress, lplans, tuple(group[i:i + spec.batch]))
              for group in groups.values() for i in range(0, len(group), spec.batch)]
-    return Plan(spec, cells, tasks, notes, [json.loads(text) for _, text, _ in resolved])
+    per_cell = {"seed": "set per cell (the learner_seed column)"}
+    return Plan(spec, cells, tasks, notes, [json.loads(text) for _, text, _ in resolved],
+                [learners.get(lp.name, **lp.params).get_params() | (per_cell if lp.seeded else {})
+                 for lp in lplans])
 
 
 # -- the worker side: everything below runs in the executor's processes -----------------------
@@ -403,7 +407,8 @@ def run(spec: SweepSpec, run_dir: str | Path, *, backend: str = "local", jobs: i
     for note in p.notes:
         warnings.warn(note, RepeatedRestartWarning, stacklevel=2)
     store = runs.RunStore(run_dir, kind, spec.to_dict(), command=command, notes=p.notes,
-                          details={"universe_params": p.universe_params, **(details or {})},
+                          details={"universe_params": p.universe_params,
+                                   "learner_params": p.learner_params, **(details or {})},
                           expected_cells=len(p.cells))
     try:
         done = store.done()

@@ -95,7 +95,11 @@ def test_expansion_counts_and_deterministic_restarts(tmp_path):
     assert any("empty is deterministic" in note for note in p.notes)
     with pytest.warns(sweep.RepeatedRestartWarning, match="empty is deterministic"):
         sweep.run(small(samples=[3], datasets=1), tmp_path / "r", backend="serial", progress=False)
-    assert runs.read_manifest(tmp_path / "r")["notes"] == sweep.plan(small(samples=[3], datasets=1)).notes
+    manifest = runs.read_manifest(tmp_path / "r")
+    assert manifest["notes"] == sweep.plan(small(samples=[3], datasets=1)).notes
+    assert manifest["universe_params"] == [{"flip": 0.0}, {"flip": 0.0}]
+    assert manifest["learner_params"][0] == learners.get("empty").get_params()
+    assert "learner_seed" in manifest["learner_params"][1]["seed"]
     assert not any(note.startswith("random") for note in p.notes)
     # with bootstrap, a deterministic learner keeps its restarts
     boot = sweep.plan(small(bootstrap=True))
