@@ -1,0 +1,359 @@
+"""The search-and-rescue world stepped for a batch of sub-envs at once, in numpy.
+
+``SARBatch`` holds ``B`` sub-envs in one ``EpisodeState`` and applies the push mechanics of
+``env.SearchAndRescueEnv`` to all of them with array operations (no Python loop over envs or
+objects). Finished sub-envs are reset in the same step (auto-reset) from the key chained from
+their last episode, as the single env does on ``reset()`` without a seed, so sub-env ``i``
+after ``reset(seed=[s0, s1, ...])`` replays the single env's episodes after ``reset(seed=s_i)``.
+
+Observations are rewritten only at the cells a step may change (robot's cell, the cell in
+front, the cell behind), into two alternating buffers; a reset sub-env is rewritten whole.
+``SearchAndRescueVecEnv`` (Stable-Baselines3) returns those buffers without copying, so an
+observation stays valid until the second next step, as SB3's algorithms need; copy it to keep
+it longer. ``SearchAndRescueVectorEnv`` (``gymnasium.make_vec``) returns copies.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+from stable_baselines3.common.vec_env import VecEnv
+
+from ..errors import InputError
+from .env import (ACTION_COLS, ACTION_ROWS, FREE, GOAL, N_STATIC_VIEWS, WALL, Belief, EpisodeState,
+                  ObjectPool, empty_observation, goal_reward, grid_items, make_config, next_keys,
+                  observe, pool_belief, render_frame, seed_key, write_cells, write_vectors)
+
+EPISODE_KEYS = ("goal_reached", "steps", "movable_interactions", "immovable_interactions")
+
+
+class SARBatch:
+    """``num_envs`` search-and-rescue sub-envs as one numpy state, stepped together.
+
+    After each step, ``interaction_rows`` holds the pool row of the object each sub-env bumped
+    (-1 if none) and ``interaction_moved`` whether it moved: the digital mind's data.
+    """
+
+    def __init__(self, num_envs: int, belief: Belief = None, **options: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise InputError(f"num_envs: expected an integer >= 1, got {num_envs!r}")
+        self.cfg = make_config(**options)
+        self.n = int(num_envs)
+        self.state = EpisodeState(self.cfg, self.n)
+        self.space = self.state.space
+        self.belief = pool_belief(self.cfg.pool, belief)
+        self.deltas = ACTION_ROWS * self.cfg.grid_size + ACTION_COLS
+        self.goal_rewards = goal_reward(np.arange(self.cfg.max_steps), self.cfg.max_steps)
+        self.bufs = [empty_observation(self.space, self.n) for _ in range(2)]
+        self.buf_items = [grid_items(b, self.state.width) for b in self.bufs]
+        self.cur = 0
+        self.pending = np.zeros((2, self.n), bool)
+        self.next_key = np.zeros(self.n, np.uint64)
+        self.started = np.zeros(self.n, bool)
+        self.interaction_rows = np.full(self.n, -1, np.int64)
+        self.interaction_moved = np.zeros(self.n, bool)
+        all_ = np.arange(self.n)
+        self._cell0 = all_ * self.cfg.cells
+        self._slot0 = all_ * self.cfg.n_slots
+        self._view0 = (all_ * (N_STATIC_VIEWS + self.cfg.n_slots))[:, None]
+        self._all = all_
+        self._last_at = np.zeros(0, np.int64)
+        self._last_items = self.state.view_items[:0]
+
+    @property
+    def pool(self) -> ObjectPool:
+        """The object pool (feature rows, movability, types) episodes draw from."""
+        return self.cfg.pool
+
+    def set_belief(self, belief: Belief) -> None:
+        """Replace the movability belief of every sub-env; it shows from each one's next episode."""
+        self.belief = pool_belief(self.cfg.pool, belief)
+
+    def reset(self, seeds: Sequence[int | None]) -> dict[str, np.ndarray] | np.ndarray:
+        """Start an episode in every sub-env: seed ``seeds[i]``'s key, else the chained key
+        (a fresh random key for a sub-env that never ran)."""
+        keys = np.array([seed_key(sd) if sd is not None else self.next_key[i] if self.started[i]
+                         else np.random.SeedSequence().generate_state(1, np.uint64)[0]
+                         for i, sd in enumerate(seeds)], np.uint64)
+        self.state.reset(self._all, keys, self.belief)
+        self.next_key[:] = next_keys(keys)
+        self.started[:] = True
+        full = observe(self.state, self._all)
+        for buf in self.bufs:
+            for dst, src in _pairs(buf, full):
+                dst[...] = src
+        self.pending[:] = False
+        self._last_at = self._last_at[:0]
+        self._last_items = self._last_items[:0]
+        self.interaction_rows[:] = -1
+        self.interaction_moved[:] = False
+        return self.bufs[self.cur]
+
+    def step(self, actions: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                 Any, dict[str, np.ndarray]]:
+        """One action per sub-env; returns (obs, reward, terminated, truncated, done ids, final
+        observations of the done sub-envs, their episode stats) and auto-resets the done ones.
+
+        The push mechanics of ``SearchAndRescueEnv.step`` on flat arrays; the views of the three
+        cells a step can change (robot's cell, front, behind) follow from the same masks.
+        """
+        s, cfg = self.state, self.cfg
+        a = np.asarray(actions, dtype=np.int64).reshape(self.n)
+        if np.any((a < 0) | (a > 3)):
+            raise InputError("actions: expected integers in 0..3")
+        occ, terrain, revealed = s.occ.reshape(-1), s.terrain.reshape(-1), s.revealed.reshape(-1)
+        pos = s.robot.copy()
+        d = self.deltas[a]
+        front = pos + d
+        behind = np.clip(front + d, 0, cfg.cells - 1)
+        f_at, b_at = self._cell0 + front, self._cell0 + behind
+        slot = occ[f_at]
+        has = slot >= 0
+        slot_at = self._slot0 + np.maximum(slot, 0)
+        movable = has & s.movable.reshape(-1)[slot_at]
+        immovable = has & ~movable
+        occ_b, ter_b = occ[b_at], terrain[b_at]
+        push = movable & (ter_b == FREE) & (occ_b < 0)
+        ter = terrain[f_at]
+        goal = ter == GOAL
+        moved = (~has & (ter != WALL)) | push
+
+        occ[b_at] = np.where(push, slot, occ_b)
+        occ[f_at] = np.where(push, -1, slot)
+        revealed[f_at] = True
+        revealed[b_at] |= movable
+        s.robot[:] = np.where(moved, front, pos)
+        reward = np.where(goal, self.goal_rewards[np.minimum(s.steps, cfg.max_steps - 1)], 0.0)
+        if cfg.immovable_penalty:
+            reward -= cfg.immovable_penalty * immovable
+        s.steps += 1
+        s.n_movable += movable
+        s.n_immovable += immovable
+        if cfg.history:
+            s.actions[:, :-1] = s.actions[:, 1:]
+            s.actions[:, -1] = a
+        self.interaction_rows = np.where(has, s.rows.reshape(-1)[slot_at], -1)
+        self.interaction_moved = push
+        terminated = goal
+        truncated = ~goal & (s.steps >= cfg.max_steps)
+        done = terminated | truncated
+
+        # views after the step (see env.N_STATIC_VIEWS): the robot's old cell is free or still
+        # the robot's; in front: an object that stayed, a wall, the robot on the goal, or the
+        # robot; behind a movable object: the pushed object or what blocked it (object, wall,
+        # goal); when nothing is behind, the front cell is written twice.
+        obj = N_STATIC_VIEWS + slot
+        v_front = np.where(has & ~push, obj, np.where(ter == WALL, 1, np.where(goal, 5, 3)))
+        v_behind = np.where(push, obj, np.where(occ_b >= 0, N_STATIC_VIEWS + occ_b, np.where(ter_b == WALL, 1, 4)))
+        cells = np.stack([pos, front, np.where(movable, behind, front)], axis=1)
+        views = np.stack([np.where(moved, 2, 3), v_front, np.where(movable, v_behind, v_front)], axis=1)
+        at = (self._cell0[:, None] + cells).ravel()
+        new_items = s.view_items[(self._view0 + views).ravel()]
+
+        done_ids = np.flatnonzero(done)
+        final, stats = None, {}
+        if done_ids.size:
+            final = observe(s, done_ids)
+            stats = dict(zip(EPISODE_KEYS, (goal[done_ids], s.steps[done_ids].copy(),
+                                            s.n_movable[done_ids].copy(), s.n_immovable[done_ids].copy())))
+            keys = self.next_key[done_ids]
+            s.reset(done_ids, keys, self.belief)
+            self.next_key[done_ids] = next_keys(keys)
+        return self._write(at, new_items, done), reward, terminated, truncated, done_ids, final, stats
+
+    def _write(self, at: np.ndarray, new_items: np.ndarray, done: np.ndarray) -> Any:
+        """Bring the other buffer (last written two steps ago) up to date: the cells of the last
+        step with their views then, then this step's cells; sub-envs reset since it was written
+        are rewritten whole."""
+        self.cur ^= 1
+        buf, out, s = self.bufs[self.cur], self.buf_items[self.cur], self.state
+        out[self._last_at] = self._last_items
+        out[at] = new_items
+        self._last_at, self._last_items = at, new_items
+        full = self.pending[self.cur] | done
+        self.pending[self.cur] = False
+        self.pending[1 - self.cur] |= done
+        if full.any():
+            ids = np.flatnonzero(full)
+            write_cells(buf, s, ids[:, None], ids[:, None],
+                        np.broadcast_to(np.arange(self.cfg.cells), (ids.size, self.cfg.cells)))
+        write_vectors(buf, s, slice(None), slice(None))
+        return buf
+
+    def images(self, indices: Sequence[int]) -> list[np.ndarray]:
+        """RGB pictures of sub-envs ``indices``."""
+        return [render_frame(self.state, int(i)) for i in indices]
+
+
+def _pairs(a: Any, b: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Matching arrays of two observations (dicts of arrays or arrays)."""
+    return [(a[k], b[k]) for k in a] if isinstance(a, dict) else [(a, b)]
+
+
+def _row(obs: Any, i: int) -> Any:
+    """Sub-env ``i``'s observation, copied out of a batch."""
+    return {k: v[i].copy() for k, v in obs.items()} if isinstance(obs, dict) else obs[i].copy()
+
+
+def _seed_list(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+    """Per-sub-env seeds: an int ``s`` gives ``s, s+1, ...``; a sequence is taken as is."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise InputError(f"seed: expected {n} seeds, got {len(seeds)}")
+    return seeds
+
+
+class SearchAndRescueVecEnv(VecEnv):
+    """The batch as a Stable-Baselines3 ``VecEnv`` (auto-reset, ``terminal_observation``,
+    ``TimeLimit.truncated``, and the episode stats in the info of a sub-env's last step).
+
+    ``reset(seed=...)`` also takes an int or one seed per sub-env; ``seed()`` works as in SB3.
+    Sub-envs share one configuration and belief, so ``get_attr``, ``set_attr`` and
+    ``env_method`` act on the whole batch (``env_method("set_belief", table)``).
+    """
+
+    def __init__(self, num_envs: int = 256, *, render_mode: str | None = None, belief: Belief = None,
+                 **options: Any) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise InputError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.batch = SARBatch(num_envs, belief=belief, **options)
+        self.render_mode = render_mode
+        self._actions = np.zeros(self.batch.n, np.int64)
+        super().__init__(self.batch.n, self.batch.space, spaces.Discrete(4))
+
+    @property
+    def cfg(self) -> Any:
+        """The validated options (``env.SARConfig``)."""
+        return self.batch.cfg
+
+    def set_belief(self, belief: Belief) -> None:
+        """Replace the movability belief; each sub-env shows it from its next episode."""
+        self.batch.set_belief(belief)
+
+    def reset(self, seed: int | Sequence[int | None] | None = None) -> Any:
+        """Reset every sub-env, from ``seed`` if given, else from the seeds of ``seed()``."""
+        seeds = _seed_list(seed, self.num_envs) if seed is not None else list(self._seeds)
+        obs = self.batch.reset(seeds)
+        self._reset_seeds()
+        self._reset_options()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Store the actions for ``step_wait``."""
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Step every sub-env; done ones come back already reset."""
+        obs, reward, terminated, truncated, done_ids, final, stats = self.batch.step(self._actions)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for j, i in enumerate(done_ids.tolist()):
+            info = infos[i]
+            info["terminal_observation"] = _row(final, j)
+            info["TimeLimit.truncated"] = bool(truncated[i])
+            for k in EPISODE_KEYS:
+                info[k] = stats[k][j].item()
+        return obs, reward.astype(np.float32), terminated | truncated, infos
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+    def _all_envs(self, indices: Any, what: str) -> list[int]:
+        idx = list(self._get_indices(indices))
+        if sorted(idx) != list(range(self.num_envs)):
+            raise InputError(f"{what}: sub-envs share one configuration; expected indices=None")
+        return idx
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """The batch's attribute, once per sub-env in ``indices``."""
+        return [getattr(self, attr_name)] * len(list(self._get_indices(indices)))
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set an attribute of the whole batch."""
+        self._all_envs(indices, "set_attr")
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+        """Call a method of the batch once; its result is repeated for each sub-env."""
+        idx = self._all_envs(indices, "env_method")
+        result = getattr(self, method_name)(*method_args, **method_kwargs)
+        return [result] * len(idx)
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: Any = None) -> list[bool]:
+        """Sub-envs are not gymnasium envs, so never wrapped."""
+        return [False] * len(list(self._get_indices(indices)))
+
+    def get_images(self) -> list[np.ndarray | None]:
+        """RGB pictures of all sub-envs (None each unless ``render_mode="rgb_array"``)."""
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return self.batch.images(range(self.num_envs))
+
+
+class SearchAndRescueVectorEnv(gym.vector.VectorEnv):
+    """The batch as a Gymnasium ``VectorEnv`` (``gymnasium.make_vec``), same-step auto-reset.
+
+    Infos are dicts of arrays with ``_key`` masks: ``final_obs`` (the last observation of each
+    done sub-env) and the episode stats, set where a sub-env's episode ended.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int = 16, *, render_mode: str | None = None, belief: Belief = None,
+                 **options: Any) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise InputError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.batch = SARBatch(num_envs, belief=belief, **options)
+        self.num_envs = self.batch.n
+        self.render_mode = render_mode
+        self.single_observation_space = self.batch.space
+        self.single_action_space = spaces.Discrete(4)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+    def set_belief(self, belief: Belief) -> None:
+        """Replace the movability belief; each sub-env shows it from its next episode."""
+        self.batch.set_belief(belief)
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None,
+              options: dict | None = None) -> tuple[Any, dict[str, Any]]:
+        """Reset every sub-env (an int seed ``s`` gives sub-env ``i`` the seed ``s + i``)."""
+        obs = self.batch.reset(_seed_list(seed, self.num_envs))
+        return _copy(obs), {}
+
+    def step(self, actions: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env; done ones come back already reset."""
+        obs, reward, terminated, truncated, done_ids, final, stats = self.batch.step(actions)
+        infos: dict[str, Any] = {}
+        if done_ids.size:
+            mask = np.zeros(self.num_envs, bool)
+            mask[done_ids] = True
+            finals = np.empty(self.num_envs, dtype=object)
+            for j, i in enumerate(done_ids.tolist()):
+                finals[i] = _row(final, j)
+            infos["final_obs"], infos["_final_obs"] = finals, mask
+            for k, v in stats.items():
+                full = np.zeros(self.num_envs, v.dtype)
+                full[done_ids] = v
+                infos[k], infos["_" + k] = full, mask.copy()
+        return _copy(obs), reward, terminated, truncated, infos
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """RGB pictures of all sub-envs when ``render_mode="rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        return tuple(self.batch.images(range(self.num_envs)))
+
+
+def _copy(obs: Any) -> Any:
+    """A copy of a batch observation (the buffers are reused two steps later)."""
+    return {k: v.copy() for k, v in obs.items()} if isinstance(obs, dict) else obs.copy()
