@@ -88,8 +88,8 @@ class SweepSpec:
     ``universes`` and ``learners`` are ``(name, params)`` pairs; ``seed`` is the root of every
     stream; ``bootstrap`` makes restarts fit row resamples; ``sortnregress`` adds the
     sortnregress baseline's metrics to every row (columns ``sortnregress_<metric>``) as the
-    artefact check; ``batch`` caps the cells per task (it fixes the ``fit_many`` batches, so it
-    is part of what the results are).
+    artefact check; ``batch`` caps the datasets per task (it fixes the ``fit_many`` batches, so
+    it is part of what the results are).
     """
 
     universes: list[Spec]
