@@ -473,10 +473,11 @@ def targets_figure(panels: Sequence[tuple[str, pd.DataFrame]]) -> Figure:
     return fig
 
 
-def scale_figure(scale: pd.DataFrame, top: float) -> Figure:
+def scale_figure(scale: pd.DataFrame, top: float, paper: Mapping[str, Any] | None = None) -> Figure:
     """Fig 8: per target, the first n reaching it against the parameter (such as nodes), one line
     per learner with its bootstrap CI as error bars; "never" is drawn as an x at ``top`` (the
-    largest sampled n), and a CI bound beyond the sampled sizes is cut at ``top``."""
+    largest sampled n), and a CI bound beyond the sampled sizes is cut at ``top``. With ``paper``,
+    its stated first n per variable count are diamonds on the nodes axes."""
     groups = list(scale.groupby(["param", "metric", "op", "target"], sort=True))
     labelled = scale.assign(L=_labels(scale, "learner", "learner_params"))
     colours = _palette(list(dict.fromkeys(labelled["L"])))
@@ -496,6 +497,11 @@ def scale_figure(scale: pd.DataFrame, top: float) -> Figure:
                 ax.errorbar(x[ok], y[ok], yerr=[y[ok] - lo[ok], hi[ok] - y[ok]], color=colours[L],
                             marker="o", ms=4, capsize=3, label=L)
                 ax.plot(x[~ok], np.full((~ok).sum(), top), ls="", marker="x", ms=7, color=colours[L])
+            if paper is not None and param == "nodes":
+                stated = sorted(paper["first_n"].items())
+                ax.plot([d for d, _ in stated], [n for _, n in stated], ls="", marker="D", color="0.3",
+                        mec="black", label=f"paper (stated, precision >= {fmt(float(paper['target']))})")
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_xlabel(str(param))
             ax.set_ylabel("smallest n reaching the target")
             ax.set_ylim(0, top + 1)
@@ -514,9 +520,12 @@ def runtime_figure(rows: pd.DataFrame, order: Sequence[str]) -> Figure:
     with _style():
         fig = Figure(figsize=(8, 0.5 + 0.45 * max(len(order), 1)))
         ax = fig.subplots()
-        if len(ok):
-            sns.boxplot(data=ok, x="seconds", y="L", order=order, ax=ax, log_scale=True, color="#9ecae1",
-                        fliersize=2)
+        if order:
+            ax.boxplot([ok.loc[ok["L"] == L, "seconds"] for L in order], orientation="horizontal",
+                       tick_labels=order, patch_artist=True, boxprops={"facecolor": "#9ecae1"},
+                       medianprops={"color": "black"}, flierprops={"markersize": 2})
+            ax.invert_yaxis()
+        ax.set_xscale("log")
         ax.set_xlabel("seconds per fit (log scale)")
         ax.set_ylabel("")
         fig.tight_layout()
@@ -669,7 +678,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
     out: list[tuple[str, str, str, str, str]] = []
 
     def add(claim: str, where: str, stated: float | str, ours: str, verdict: str) -> None:
-        out.append((claim, where, stated if isinstance(stated, str) else fmt(stated), ours, verdict))
+        out.append((claim, where, stated if isinstance(stated, str) else f"{stated:g}", ours, verdict))
 
     for d, n_paper in paper["first_n"].items():
         claim = f"first n with mean precision >= {fmt(target)}, {d} variables"
@@ -694,9 +703,13 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
                       for m in (shd, prec) if m in set(part["metric"])]
             ours_n = max(points) if points else math.nan
             text = fmt(ours_n) + (" (only at the largest sampled n)" if grid and ours_n == grid[-1] else "")
+            verdict = (_compare(ours_n, n_paper, slack=STABLE_SLACK, later=("later", "earlier"))
+                       if grid and grid[-1] > n_paper + STABLE_SLACK else
+                       f"cannot check: our samples stop at n = {fmt(grid[-1]) if grid else '–'}, before the "
+                       "paper's stable point and its slack")
             add(f"stable from n ({shd} within {fmt(STABLE_TOL.get(shd, 0.05))} and {prec} within "
                 f"{fmt(STABLE_TOL.get(prec, 0.05))} of their final values), {d} variables", f"{U} ({L})",
-                n_paper, text, _compare(ours_n, n_paper, slack=STABLE_SLACK, later=("later", "earlier")))
+                n_paper, text, verdict)
             at = [n for n in grid if n >= n_paper]
             for metric, stated in ((shd, paper["stable_shd"]), (prec, paper["stable_precision"])):
                 if d not in stated:
@@ -825,7 +838,7 @@ def _targets_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, A
                  "Samples to target and stable points, learners by universes."))
 
 
-def _scale_section(found: Runs, out_dir: Path) -> str:
+def _scale_section(found: Runs, out_dir: Path, paper: Mapping[str, Any] | None) -> str:
     scale = found.scale
     if not len(scale):
         return _p("This run has no scale results (the paper's Fig 8 comes from `causalbench scale`).")
@@ -835,7 +848,7 @@ def _scale_section(found: Runs, out_dir: Path) -> str:
             "target never reached within the sampled sizes; a bound of inf lies beyond them.")
     shown = scale.rename(columns={"value": "param value", "n": "first n"})
     return (_p(text) + table(shown) +
-            _fig(scale_figure(scale, top), out_dir, "scale", "smallest n reaching the target against the parameter",
+            _fig(scale_figure(scale, top, paper), out_dir, "scale", "smallest n reaching the target against the parameter",
                  f"Samples needed against the parameter (largest sampled n: {fmt(top)})."))
 
 
@@ -980,7 +993,7 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         ("Baselines: empty and random", _baselines_section(summary, found.curves, chosen)),
         ("The paper's view (twin axes)", _twin_section(summary, out, chosen)),
         ("Samples to target", _targets_section(summary, out, chosen)),
-        ("Variable count (Fig 8)", _scale_section(found, out)),
+        ("Variable count (Fig 8)", _scale_section(found, out, chosen)),
     ]
     if chosen is not None:
         body.append(("Against the paper", _paper_section(summary, found, chosen)))

@@ -1,0 +1,336 @@
+"""Reports: every section, embedded and written figures, baseline statements, escaping, the
+comparison with the paper, determinism, and a report of a tiny real sweep."""
+from __future__ import annotations
+
+import base64
+import json
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.figure import Figure
+
+from causalbench_sar import learners, metrics, report, runs, sweep, universes
+from causalbench_sar.errors import InputError
+
+UNIVERSES = ("paper-2var-independent", "paper-3var-one-parent")
+LEARNERS = ("empty", "random", "notears-lasso")
+NS = range(1, 6)
+REPS = 3
+N1_ERROR = "InputError: X: 1 row(s); at least 2 are needed <&>"
+SECTIONS = ("Run", "SHD and precision against samples", "Baselines: empty and random",
+            "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
+            "Runtime, convergence and errors", "Run metadata")
+
+
+def _row(universe: str, params: dict, learner: str, n: int, rep: int) -> dict:
+    up = sweep.canonical(params)
+    return {"cell": f"{universe}{up}|{learner}{{}}|n={n}|replicate={rep}|restart=0", "universe": universe,
+            "universe_params": up, "learner": learner, "learner_params": "{}", "n": n, "replicate": rep,
+            "restart": 0, "seed": 1000 * n + rep, "learner_seed": None, "error": ""}
+
+
+def curve_rows(seed: int = 0) -> list[dict]:
+    """Fits as a sweep stores them, made up but scored by the real metrics: every n = 1 fit fails;
+    "notears-lasso" adds one random wrong edge below n = 4 and finds the truth from n = 4 (so in
+    the independent world it is worse than the empty graph at n = 2-3 and ties it after);
+    "random" predicts a random edge set."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for name in UNIVERSES:
+        u = universes.get(name)
+        truth = u.true_adjacency()
+        d = len(truth)
+        for learner in LEARNERS:
+            for n in NS:
+                for rep in range(REPS):
+                    row = _row(name, u.params, learner, n, rep)
+                    if n == 1:
+                        rows.append({**row, "error": N1_ERROR})
+                        continue
+                    if learner == "empty":
+                        est = np.zeros((d, d))
+                    elif learner == "random":
+                        est = np.triu(rng.integers(0, 2, (d, d)), 1)
+                    else:
+                        est = truth.astype(float).copy()
+                        if n < 4:
+                            i, j = rng.choice(d, 2, replace=False)
+                            est[i, j] = 1.0 - truth[i, j]
+                    rows.append({**row, **metrics.evaluate(truth, est), "converged": not (learner == "notears-lasso"
+                                                                                         and n == 2),
+                                 "iterations": int(rng.integers(1, 50)), "h": 0.0,
+                                 "seconds": float(rng.uniform(1e-4, 1e-2)), "var_sortability": float(rng.uniform()),
+                                 "r2_sortability": float(rng.uniform())})
+    return rows
+
+
+FIRST = {2: 1, 3: 2}  # nodes -> the n from which the made-up scale fits reach precision 1
+
+
+def scale_rows() -> list[dict]:
+    """Made-up Fig 8 fits: paper_precision 1 from n = FIRST[nodes], 0.5 before, in every dataset."""
+    rows = []
+    for nodes, first in FIRST.items():
+        for n in range(1, 9):
+            for rep in range(REPS):
+                value = 1.0 if n >= first else 0.5
+                rows.append({**_row("paper-scaling", {"nodes": nodes}, "notears-lasso", n, rep),
+                             "paper_precision": value, "precision": value, "shd": 0.0, "seconds": 0.01,
+                             "converged": True, "iterations": 3, "h": 0.0})
+    return rows
+
+
+def write_run(run_dir: Path, kind: str, rows: list[dict], details: dict | None = None) -> Path:
+    """Store rows in ``run_dir`` as a sweep would (manifest included)."""
+    spec = {"universes": sorted({r["universe"] for r in rows}), "learners": sorted({r["learner"] for r in rows}),
+            "samples": sorted({r["n"] for r in rows}), "datasets": REPS, "seed": 0}
+    store = runs.RunStore(run_dir, kind, spec, command=["causalbench", kind, "--universe", "x<y>"],
+                          details=details)
+    store.write(rows)
+    store.finish(cells_run=len(rows))
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def curve_run(tmp_path_factory) -> Path:
+    return write_run(tmp_path_factory.mktemp("curve") / "run", "curve", curve_rows())
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory) -> Path:
+    """A directory holding a curve run and a scale run, with a manifest of kind reproduce-discovery."""
+    root = tmp_path_factory.mktemp("repro") / "discovery"
+    write_run(root / "curves", "curve", curve_rows())
+    write_run(root / "fig8", "scale", scale_rows(), {"scale": {"param": "nodes", "target": "paper_precision>=0.75"}})
+    runs.write_manifest(root, {"kind": "reproduce-discovery", "command": ["causalbench", "reproduce", "discovery"]})
+    return root
+
+
+@pytest.fixture(scope="module")
+def curve_report(curve_run, tmp_path_factory) -> tuple[Path, str]:
+    index = report.write_report(curve_run, tmp_path_factory.mktemp("out") / "r", title="Run <b>&</b> 'x'")
+    return index, index.read_text(encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def repro_report(reproduction, tmp_path_factory) -> tuple[Path, str]:
+    index = report.write_report(reproduction, tmp_path_factory.mktemp("out") / "repro")
+    return index, index.read_text(encoding="utf-8")
+
+
+def embedded(text: str) -> list[bytes]:
+    return [base64.b64decode(m) for m in re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', text)]
+
+
+# -- the page --------------------------------------------------------------------------------
+
+def test_every_section_is_there_and_every_figure_is_embedded_and_written(curve_report):
+    index, text = curve_report
+    assert index.name == "index.html" and index.exists()
+    headings = re.findall(r"<h2>(.*?)</h2>", text)
+    assert headings == list(SECTIONS)
+    images = embedded(text)
+    files = sorted(index.parent.glob("*.png"))
+    assert len(images) == len(files) == len(UNIVERSES) + 3  # curves per universe, paper view, targets, runtime
+    assert sorted(images) == sorted(f.read_bytes() for f in files)
+    assert all(png.startswith(b"\x89PNG\r\n\x1a\n") for png in images)
+
+
+def test_page_is_offline_and_fits_a_laptop(curve_report):
+    _, text = curve_report
+    assert not re.search(r'(src|href)="(?!data:|#)', text)  # nothing fetched: no file, CDN or web link
+    assert "<style>" in text and "max-width:1100px" in text and "max-width:100%" in text
+    assert '<meta name="viewport"' in text
+
+
+def test_text_is_escaped(curve_report):
+    _, text = curve_report
+    assert "Run &lt;b&gt;&amp;&lt;/b&gt; &#x27;x&#x27;" in text and "<b>&</b>" not in text
+    assert "needed &lt;&amp;&gt;" in text and "needed <&>" not in text  # the error message
+    assert "x&lt;y&gt;" in text and "x<y>" not in text  # the manifest's command line
+
+
+def test_no_paper_section_in_a_plain_curve_run(curve_report):
+    _, text = curve_report
+    assert "Against the paper" not in text
+    assert "shd and precision against samples for notears-lasso" in text  # twin view, corrected metrics
+
+
+# -- baselines -------------------------------------------------------------------------------
+
+def _means(metric: str, universe: str) -> pd.DataFrame:
+    """Mean metric per learner and n, straight from the rows (failed fits left out)."""
+    df = pd.DataFrame(curve_rows())
+    df = df[(df["universe"] == universe) & (df["error"] == "")]
+    return df.groupby(["learner", "n"])[metric].mean().unstack("learner")
+
+
+def test_statement_where_a_learner_loses_to_the_empty_graph(curve_report):
+    _, text = curve_report
+    means = _means("precision", "paper-2var-independent")
+    worse = means.index[means["notears-lasso"] < means["empty"]].tolist()
+    tied = means.index[np.isclose(means["notears-lasso"], means["empty"])].tolist()
+    assert worse == [2, 3] and tied == [4, 5]  # the made-up data do what they say
+    sentence = ("notears-lasso does not beat the empty graph (empty) on precision at n = 2–5 in "
+                "paper-2var-independent: worse at n = 2–3; tied at n = 4–5")
+    assert sentence in text
+
+
+def test_findings_follow_the_data():
+    """Turn the learner into the truth everywhere: it still never beats the empty graph on
+    precision (1 is the best an empty prediction can get), and it beats it on SHD in the world
+    with an edge."""
+    rows = pd.DataFrame(curve_rows())
+    lasso, empty = rows["learner"] == "notears-lasso", rows["learner"] == "empty"
+    for col in ("shd", "precision"):
+        rows.loc[lasso & (rows["universe"] == "paper-3var-one-parent"), col] = 0.0 if col == "shd" else 1.0
+    summary = report.summarise(rows, ("shd", "precision"))
+    lines = report.baseline_findings(summary, ["shd", "precision"])
+    mine = [s for s in lines if s.startswith("notears-lasso") and "paper-3var-one-parent" in s and "(empty)" in s]
+    assert len(mine) == 1 and "on precision at n = 2–5" in mine[0] and "tied at n = 2–5" in mine[0]
+    assert rows.loc[empty, "precision"].dropna().eq(1).all()
+
+
+def test_empty_graph_high_scores_are_flagged(curve_report):
+    _, text = curve_report
+    assert ("The empty graph (no edges at all) scores precision 1 in paper-2var-independent, 1 in "
+            "paper-3var-one-parent") in text
+    assert "is credit to it only where it beats the empty graph" in text
+    # paper_precision of the empty graph: 1 when the truth is empty too, (1 + 2/9)/2 with one edge
+    assert f"scores paper_precision 1 in paper-2var-independent, {(1 + 2 / 9) / 2:.2f} in paper-3var-one-parent" in text
+    assert "In paper-2var-independent the true graph has no edges" in text
+
+
+def test_empty_baseline_is_computed_when_the_run_has_none():
+    rows = pd.DataFrame([r for r in curve_rows() if r["learner"] != "empty"])
+    summary = report.summarise(rows, ("shd", "precision"))
+    empty = summary[(summary["learner"] == "empty") & (summary["universe"] == "paper-3var-one-parent")]
+    assert set(empty["n"]) == set(NS)
+    assert empty.loc[empty["metric"] == "shd", "mean"].eq(1).all()  # the one true edge is missed
+
+
+# -- runtime, metadata -----------------------------------------------------------------------
+
+def test_runtime_table_counts_failures_and_non_convergence(curve_report):
+    _, text = curve_report
+    rows = pd.DataFrame(curve_rows())
+    for learner in LEARNERS:
+        mine = rows[rows["learner"] == learner]
+        failed = int((mine["error"] != "").sum())
+        not_conv = int((mine["converged"] == False).sum())  # noqa: E712
+        median = float(mine["seconds"].median())
+        cells = (f'<td>{learner}</td><td class="num">{len(mine)}</td><td class="num">{failed}</td>'
+                 f'<td class="num">{not_conv}</td><td class="num">{median:.4f}</td>')
+        assert cells in text
+    assert "<h3>Errors</h3>" in text
+
+
+def test_metadata_shows_the_manifest(curve_run, curve_report):
+    _, text = curve_report
+    manifest = runs.read_manifest(curve_run)
+    assert "causalbench curve --universe" in text
+    if manifest.get("git"):
+        assert manifest["git"]["commit"] in text
+    assert f"numpy {manifest['versions']['numpy']}" in text
+
+
+# -- the paper reproduction ------------------------------------------------------------------
+
+def test_reproduction_report_has_the_paper_sections(repro_report):
+    index, text = repro_report
+    headings = re.findall(r"<h2>(.*?)</h2>", text)
+    assert "Against the paper" in headings and headings[-2:] == list(SECTIONS[-2:])
+    assert (index.parent / "scale.png").exists()
+    assert "shd_skeleton and paper_precision against samples for notears-lasso" in text
+    assert len(embedded(text)) == len(list(index.parent.glob("*.png")))
+    assert "Source of the paper&#x27;s numbers: Paper Section IV.C" in text
+
+
+def test_paper_verdicts_are_computed(reproduction):
+    found = report.collect(reproduction)
+    summary = report.summarise(found.curves, report.SUMMARY_METRICS)
+    paper = report._paper_dict(report.PAPER_DISCOVERY)
+    table = report.paper_comparison(summary, found.scale, found.curves, paper)
+    fig8 = table[table["where"].str.startswith("scale")].set_index("where")["verdict"]
+    assert fig8["scale: paper-scaling nodes=2"] == "agrees"  # ours 1, the paper 1
+    assert fig8["scale: paper-scaling nodes=3"] == "differs: ours is earlier"  # ours 2, the paper 4
+    changed = report.paper_comparison(summary, found.scale, found.curves, {**paper, "first_n": {3: 2}})
+    assert changed.loc[changed["where"] == "scale: paper-scaling nodes=3", "verdict"].item() == "agrees"
+    curves_first = table[table["where"] == "paper-2var-independent"]
+    assert "no fit at n = 1 in our run" in curves_first["ours"].item()  # every n = 1 fit failed
+    assert set(table.loc[table["claim"].str.startswith("stable from n"), "where"]) == {
+        f"{u} (notears-lasso)" for u in UNIVERSES}
+
+
+def test_paper_mode_can_be_forced_and_checked(curve_run, tmp_path):
+    text = report.write_report(curve_run, tmp_path / "p", paper=True).read_text(encoding="utf-8")
+    assert "Against the paper" in text
+    with pytest.raises(InputError, match="paper: missing"):
+        report.write_report(curve_run, tmp_path / "q", paper={"learner": "x"})
+
+
+# -- helpers, extra sections, determinism, bad input -----------------------------------------
+
+def test_template_helpers_escape_and_embed(tmp_path):
+    fig = Figure(figsize=(2, 2))
+    fig.subplots().plot([0, 1], [1, 0])
+    path, uri = report.figure(fig, tmp_path / "f.png")
+    assert base64.b64decode(uri.split(",", 1)[1]) == path.read_bytes()
+    html = report.page("a<b", [("x & y", report.img(uri, "alt \"q\"", "cap <i>"))])
+    assert "<title>a&lt;b</title>" in html and "<h2>x &amp; y</h2>" in html
+    assert 'alt="alt &quot;q&quot;"' in html and "cap &lt;i&gt;" in html
+    assert report.ranges([2, 3, 4, 8], range(1, 11)) == "2–4, 8"
+    assert report.ranges([10, 20, 50], [10, 20, 50]) == "10–50"
+
+
+def test_extra_sections_reuse_the_page(curve_run, tmp_path):
+    fig = Figure(figsize=(2, 2))
+    fig.subplots().bar([0, 1], [1, 2])
+    png, _ = report.figure(fig, tmp_path / "tie.png")
+    index = report.write_report(curve_run, tmp_path / "r", sections=[("RL tie", "<p>tie table</p>"),
+                                                                      ("Episode strip", png)])
+    text = index.read_text(encoding="utf-8")
+    assert re.findall(r"<h2>(.*?)</h2>", text)[-2:] == ["RL tie", "Episode strip"]
+    assert "<p>tie table</p>" in text and png.read_bytes() in embedded(text)
+
+
+def test_same_run_same_report(curve_run, tmp_path):
+    a = report.write_report(curve_run, tmp_path / "a").read_bytes()
+    b = report.write_report(curve_run, tmp_path / "b").read_bytes()
+    assert a == b
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(InputError, match="no run found"):
+        report.write_report(tmp_path, tmp_path / "out")
+    with pytest.raises(InputError, match="samples_to_target"):
+        report.scale_table(pd.DataFrame({"universe": ["u"], "n": [1]}))
+
+
+# -- a tiny real sweep -----------------------------------------------------------------------
+
+def _main_learner() -> str:
+    try:
+        learners.learner_class("notears-lasso")
+        return "notears-lasso"
+    except (InputError, KeyError, ImportError, AttributeError):
+        return "sortnregress"
+
+
+def test_report_of_a_tiny_real_sweep(tmp_path):
+    main = _main_learner()
+    spec = sweep.SweepSpec(universes=list(UNIVERSES), learners=["empty", "random", main],
+                           samples=list(NS), datasets=REPS, seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = sweep.run(spec, tmp_path / "run", backend="serial", progress=False)
+    index = report.write_report(tmp_path / "run", tmp_path / "out")
+    text = index.read_text(encoding="utf-8")
+    assert re.findall(r"<h2>(.*?)</h2>", text) == list(SECTIONS)
+    assert len(embedded(text)) == len(list(index.parent.glob("*.png"))) == len(UNIVERSES) + 3
+    assert f"Learners: {main}, empty, random" in text
+    assert json.dumps(int(rows["n"].max())) in text
