@@ -292,7 +292,7 @@ def _figure_of(name: str, params: str) -> str | None:
 
 # -- summaries -------------------------------------------------------------------------------
 
-def summarise(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int = 0) -> pd.DataFrame:
+def summary_table(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int = 0) -> pd.DataFrame:
     """``sweep.summarise`` of the named metrics (those present), labelled (columns ``U``, ``L``),
     with the empty baseline computed from each universe's true graph when the run did not fit it
     (an empty prediction does not depend on the data, so its scores are exact; ``count`` 0)."""
@@ -441,7 +441,7 @@ def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd:
 def _grid_panel(ax: Any, wide: pd.DataFrame, title: str) -> None:
     """A learners x universes heatmap of sample counts, "never" where a curve never gets there."""
     values = wide.to_numpy(dtype=float)
-    annot = np.array([[fmt(v) if not math.isnan(v) else "never" for v in row] for row in values])
+    annot = np.array([[fmt(v) for v in row] for row in values])  # masked (NaN) cells are not annotated
     sns.heatmap(wide, annot=annot, fmt="", cmap="crest", cbar=False, ax=ax, linewidths=0.5,
                 mask=np.isnan(values))
     for i, j in zip(*np.nonzero(np.isnan(values))):
@@ -847,9 +847,9 @@ def _scale_section(found: Runs, out_dir: Path, paper: Mapping[str, Any] | None) 
             "with a 95% bootstrap CI (datasets resampled, the first n recomputed). An x at the top marks a "
             "target never reached within the sampled sizes; a bound of inf lies beyond them.")
     shown = scale.rename(columns={"value": "param value", "n": "first n"})
-    return (_p(text) + table(shown) +
-            _fig(scale_figure(scale, top, paper), out_dir, "scale", "smallest n reaching the target against the parameter",
-                 f"Samples needed against the parameter (largest sampled n: {fmt(top)})."))
+    caption = f"Samples needed against the parameter (largest sampled n: {fmt(top)})."
+    return (_p(text) + table(shown) + _fig(scale_figure(scale, top, paper), out_dir, "scale",
+                                           "smallest n reaching the target against the parameter", caption))
 
 
 def _baselines_section(summary: pd.DataFrame, rows: pd.DataFrame, paper: Mapping[str, Any] | None) -> str:
@@ -897,17 +897,16 @@ def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any])
 
 def _runtime_section(rows: pd.DataFrame, out_dir: Path) -> str:
     rows = _label(rows)
-    order = list(dict.fromkeys(_learner_order(rows.rename(columns={}))))
+    order = _learner_order(rows)
     ok = rows["error"] == ""
-    converged = rows["converged"].astype("boolean")
+    not_converged = rows["converged"].astype("boolean").eq(False).fillna(False)
     per = []
     for L in order:
         mine = rows["L"] == L
         secs = rows.loc[mine & ok, "seconds"].dropna()
-        per.append((L, int(mine.sum()), int((mine & ~ok).sum()), int((converged[mine] == False).fillna(False).sum()),  # noqa: E712
-                    float(secs.median()) if len(secs) else math.nan,
-                    float(secs.quantile(0.9)) if len(secs) else math.nan, float(secs.sum()),
-                    float(rows.loc[mine & ok, "iterations"].median()) if "iterations" in rows else math.nan))
+        iters = rows.loc[mine & ok, "iterations"].dropna()
+        per.append((L, int(mine.sum()), int((mine & ~ok).sum()), int((mine & not_converged).sum()),
+                    secs.median(), secs.quantile(0.9), secs.sum(), iters.median()))
     stats = pd.DataFrame(per, columns=["learner", "fits", "failed", "not converged", "median s/fit",
                                        "90th pct s/fit", "total s", "median iterations"])
     parts = [_p("Seconds per fit as the learner reports them (a batched fit_many call shares its time "
@@ -986,7 +985,7 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         found.scale = pd.concat([found.scale, *map(scale_table, extra)], ignore_index=True)
     chosen = _resolve_paper(paper, found.manifests)
     out.mkdir(parents=True, exist_ok=True)
-    summary = summarise(found.curves, SUMMARY_METRICS)
+    summary = summary_table(found.curves, SUMMARY_METRICS)
     body = [
         ("Run", _overview(found, summary, chosen)),
         ("SHD and precision against samples", _curves_section(summary, out)),

@@ -188,7 +188,7 @@ def test_findings_follow_the_data():
     lasso, empty = rows["learner"] == "notears-lasso", rows["learner"] == "empty"
     for col in ("shd", "precision"):
         rows.loc[lasso & (rows["universe"] == "paper-3var-one-parent"), col] = 0.0 if col == "shd" else 1.0
-    summary = report.summarise(rows, ("shd", "precision"))
+    summary = report.summary_table(rows, ("shd", "precision"))
     lines = report.baseline_findings(summary, ["shd", "precision"])
     mine = [s for s in lines if s.startswith("notears-lasso") and "paper-3var-one-parent" in s and "(empty)" in s]
     assert len(mine) == 1 and "on precision at n = 2–5" in mine[0] and "tied at n = 2–5" in mine[0]
@@ -207,7 +207,7 @@ def test_empty_graph_high_scores_are_flagged(curve_report):
 
 def test_empty_baseline_is_computed_when_the_run_has_none():
     rows = pd.DataFrame([r for r in curve_rows() if r["learner"] != "empty"])
-    summary = report.summarise(rows, ("shd", "precision"))
+    summary = report.summary_table(rows, ("shd", "precision"))
     empty = summary[(summary["learner"] == "empty") & (summary["universe"] == "paper-3var-one-parent")]
     assert set(empty["n"]) == set(NS)
     assert empty.loc[empty["metric"] == "shd", "mean"].eq(1).all()  # the one true edge is missed
@@ -252,7 +252,7 @@ def test_reproduction_report_has_the_paper_sections(repro_report):
 
 def test_paper_verdicts_are_computed(reproduction):
     found = report.collect(reproduction)
-    summary = report.summarise(found.curves, report.SUMMARY_METRICS)
+    summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
     paper = report._paper_dict(report.PAPER_DISCOVERY)
     table = report.paper_comparison(summary, found.scale, found.curves, paper)
     fig8 = table[table["where"].str.startswith("scale")].set_index("where")["verdict"]
