@@ -362,6 +362,7 @@ class EpisodeState:
         self.view_items = items(self.views, self.width)
         self.robot = np.zeros(n, np.int64)
         self.goal = np.zeros(n, np.int64)
+        self.goal_rc = np.zeros((n, 2), np.float32)
         self.steps = np.zeros(n, np.int64)
         self.n_movable = np.zeros(n, np.int64)
         self.n_immovable = np.zeros(n, np.int64)
@@ -369,6 +370,19 @@ class EpisodeState:
         self.keys = np.zeros(n, np.uint64)
         rc = np.stack(np.divmod(np.arange(g2), cfg.grid_size), axis=-1)
         self.cell_rc = (rc / (cfg.grid_size - 1)).astype(np.float32)
+        # per room origin (index (r0 - 1) * span + c0 - 1 when random): terrain, candidate
+        # cells, goal cell and the cells of the room objects A..L
+        g = cfg.grid_size
+        r0, c0 = np.array(room_origins(g, cfg.random_room)).T
+        origin = (r0 * g + c0)[:, None]
+        self._terrain_o = np.zeros((len(r0), g2), np.int8)
+        rows, cols = rc.T
+        self._terrain_o[:, (rows == 0) | (rows == g - 1) | (cols == 0) | (cols == g - 1)] = WALL
+        np.put_along_axis(self._terrain_o, origin + _CORNERS[:, 0] * g + _CORNERS[:, 1], WALL, axis=1)
+        self._goal_o = origin[:, 0] + _GOAL[0] * g + _GOAL[1]
+        np.put_along_axis(self._terrain_o, self._goal_o[:, None], GOAL, axis=1)
+        self._cand_o = candidate_cells(g, r0, c0)
+        self._letters_o = origin + _LETTERS[:, 0] * g + _LETTERS[:, 1]
 
     def reset(self, ids: np.ndarray, keys: np.ndarray, belief: np.ndarray) -> None:
         """Start new episodes in sub-envs ``ids`` from their keys (vectorised over ``ids``).
@@ -380,32 +394,21 @@ class EpisodeState:
         """
         cfg, g = self.cfg, self.cfg.grid_size
         b = len(ids)
-        n_draw = 4 + cfg.cells + cfg.n_slots
-        u = uniforms(keys, 0, n_draw)
+        u = uniforms(keys, 0, 4 + cfg.cells + cfg.n_slots)
         if cfg.random_room:
             span = g - ROOM_SIZE - 1
-            r0 = 1 + (u[:, 1] * span).astype(np.int64)
-            c0 = 1 + (u[:, 2] * span).astype(np.int64)
+            oi = (u[:, 1] * span).astype(np.int64) * span + (u[:, 2] * span).astype(np.int64)
         else:
-            r0 = np.full(b, g // 2 - 2)
-            c0 = np.full(b, g // 2 - 3)
-        origin = (r0 * g + c0)[:, None]
-
-        terrain = np.zeros((b, cfg.cells), np.int8)
-        rows, cols = np.divmod(np.arange(cfg.cells), g)
-        terrain[:, (rows == 0) | (rows == g - 1) | (cols == 0) | (cols == g - 1)] = WALL
-        bi = np.arange(b)[:, None]
-        terrain[bi, origin + _CORNERS[:, 0] * g + _CORNERS[:, 1]] = WALL
-        goal = origin[:, 0] + _GOAL[0] * g + _GOAL[1]
-        terrain[np.arange(b), goal] = GOAL
-
-        order_key = np.where(candidate_cells(g, r0, c0), u[:, 4:4 + cfg.cells], 2.0)
+            oi = np.zeros(b, np.int64)
+        goal = self._goal_o[oi]
+        order_key = np.where(self._cand_o[oi], u[:, 4:4 + cfg.cells], 2.0)
         order = np.argsort(order_key, axis=1, kind="stable")
         starts = order[:, :cfg.num_starts]
         robot = starts[np.arange(b), (u[:, 3] * cfg.num_starts).astype(np.int64)]
         occ = np.full((b, cfg.cells), -1, np.int16)
         n_room = len(ROOM_LETTERS)
-        occ[bi, origin + _LETTERS[:, 0] * g + _LETTERS[:, 1]] = np.arange(n_room)
+        bi = np.arange(b)[:, None]
+        occ[bi, self._letters_o[oi]] = np.arange(n_room)
         occ[bi, order[:, cfg.num_starts:cfg.num_starts + cfg.num_objects]] = np.arange(n_room, cfg.n_slots)
 
         pool = cfg.pool
@@ -415,7 +418,7 @@ class EpisodeState:
         slot_rows = np.concatenate([np.where(_MOVABLE_SLOT, mov_pick, imm_pick),
                                     (us[:, n_room:] * len(pool.movable)).astype(np.int64)], axis=1)
 
-        self.terrain[ids] = terrain
+        self.terrain[ids] = self._terrain_o[oi]
         self.occ[ids] = occ
         self.rows[ids] = slot_rows
         self.movable[ids] = pool.movable[slot_rows]
@@ -433,6 +436,7 @@ class EpisodeState:
         self.views[ids, N_STATIC_VIEWS:] = obj
         self.robot[ids] = robot
         self.goal[ids] = goal
+        self.goal_rc[ids] = self.cell_rc[goal]
         revealed = np.zeros((b, cfg.cells), bool)
         revealed[np.arange(b), robot] = True
         revealed[np.arange(b), goal] = True
@@ -505,11 +509,17 @@ def write_cells(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src: n
 
 def write_vectors(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src: np.ndarray | slice,
                   dst: np.ndarray | slice) -> None:
-    """Write the non-grid parts for sub-envs ``src`` into rows ``dst``: the goal's position
-    relative to the robot over ``G - 1`` (row, col), and the last actions one-hot (oldest first)."""
+    """Write the non-grid parts for sub-envs ``src`` into rows ``dst`` (``slice(None)`` for
+    both: the whole batch): the goal's position relative to the robot over ``G - 1`` (row,
+    col), and the last actions one-hot (oldest first)."""
     if isinstance(obs, np.ndarray):
         return
-    obs["goal_rel"][dst] = s.cell_rc[s.goal[src]] - s.cell_rc[s.robot[src]]
+    if isinstance(src, slice):      # the whole batch, in order: write in place
+        np.subtract(s.goal_rc, s.cell_rc[s.robot], out=obs["goal_rel"])
+        if "actions" in obs:
+            np.take(_ONE_HOT, s.actions, axis=0, out=obs["actions"].reshape(len(s.actions), -1, 4))
+        return
+    obs["goal_rel"][dst] = s.goal_rc[src] - s.cell_rc[s.robot[src]]
     if "actions" in obs:
         hot = _ONE_HOT[s.actions[src]]
         obs["actions"][dst] = hot.reshape(len(hot), -1)

@@ -52,7 +52,7 @@ class SARBatch:
         self.bufs = [empty_observation(self.space, self.n) for _ in range(2)]
         self.buf_items = [grid_items(b, self.state.width) for b in self.bufs]
         self.cur = 0
-        self.pending = np.zeros((2, self.n), bool)
+        self.pending = [np.zeros(0, np.int64), np.zeros(0, np.int64)]
         self.next_key = np.zeros(self.n, np.uint64)
         self.started = np.zeros(self.n, bool)
         self.interaction_rows = np.full(self.n, -1, np.int64)
@@ -62,6 +62,11 @@ class SARBatch:
         self._slot0 = all_ * self.cfg.n_slots
         self._view0 = (all_ * (N_STATIC_VIEWS + self.cfg.n_slots))[:, None]
         self._all = all_
+        st = self.state
+        self._occ, self._terrain, self._revealed = st.occ.reshape(-1), st.terrain.reshape(-1), st.revealed.reshape(-1)
+        self._movable, self._rows = st.movable.reshape(-1), st.rows.reshape(-1)
+        self._cells = np.zeros((self.n, 3), np.int64)
+        self._views = np.zeros((self.n, 3), np.int64)
         self._last_at = np.zeros(0, np.int64)
         self._last_items = self.state.view_items[:0]
 
@@ -87,11 +92,11 @@ class SARBatch:
         for buf in self.bufs:
             for dst, src in _pairs(buf, full):
                 dst[...] = src
-        self.pending[:] = False
+        self.pending = [self.pending[0][:0], self.pending[1][:0]]
         self._last_at = self._last_at[:0]
         self._last_items = self._last_items[:0]
-        self.interaction_rows[:] = -1
-        self.interaction_moved[:] = False
+        self.interaction_rows = np.full(self.n, -1, np.int64)
+        self.interaction_moved = np.zeros(self.n, bool)
         return self.bufs[self.cur]
 
     def step(self, actions: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -99,36 +104,39 @@ class SARBatch:
         """One action per sub-env; returns (obs, reward, terminated, truncated, done ids, final
         observations of the done sub-envs, their episode stats) and auto-resets the done ones.
 
-        The push mechanics of ``SearchAndRescueEnv.step`` on flat arrays; the views of the three
-        cells a step can change (robot's cell, front, behind) follow from the same masks.
+        The push mechanics of ``SearchAndRescueEnv.step`` on flat arrays. ``b`` is the cell
+        behind a movable object in front, else the front cell itself (so every index stays in
+        its sub-env); the views of the three cells a step can change (robot's cell, front, b)
+        follow from the same masks.
         """
         s, cfg = self.state, self.cfg
         a = np.asarray(actions, dtype=np.int64).reshape(self.n)
-        if np.any((a < 0) | (a > 3)):
+        if a.min() < 0 or a.max() > 3:
             raise InputError("actions: expected integers in 0..3")
-        occ, terrain, revealed = s.occ.reshape(-1), s.terrain.reshape(-1), s.revealed.reshape(-1)
-        pos = s.robot.copy()
+        occ, terrain, revealed = self._occ, self._terrain, self._revealed
+        pos = s.robot
         d = self.deltas[a]
         front = pos + d
-        behind = np.clip(front + d, 0, cfg.cells - 1)
-        f_at, b_at = self._cell0 + front, self._cell0 + behind
+        f_at = self._cell0 + front
         slot = occ[f_at]
+        ter = terrain[f_at]
         has = slot >= 0
         slot_at = self._slot0 + np.maximum(slot, 0)
-        movable = has & s.movable.reshape(-1)[slot_at]
+        movable = has & self._movable[slot_at]
         immovable = has & ~movable
+        b = np.where(movable, front + d, front)
+        b_at = self._cell0 + b
         occ_b, ter_b = occ[b_at], terrain[b_at]
         push = movable & (ter_b == FREE) & (occ_b < 0)
-        ter = terrain[f_at]
         goal = ter == GOAL
         moved = (~has & (ter != WALL)) | push
 
-        occ[b_at] = np.where(push, slot, occ_b)
         occ[f_at] = np.where(push, -1, slot)
+        occ[b_at] = np.where(push, slot, occ_b)
         revealed[f_at] = True
-        revealed[b_at] |= movable
-        s.robot[:] = np.where(moved, front, pos)
-        reward = np.where(goal, self.goal_rewards[np.minimum(s.steps, cfg.max_steps - 1)], 0.0)
+        revealed[b_at] = True
+        s.robot = np.where(moved, front, pos)
+        reward = self.goal_rewards[s.steps] * goal
         if cfg.immovable_penalty:
             reward -= cfg.immovable_penalty * immovable
         s.steps += 1
@@ -137,21 +145,21 @@ class SARBatch:
         if cfg.history:
             s.actions[:, :-1] = s.actions[:, 1:]
             s.actions[:, -1] = a
-        self.interaction_rows = np.where(has, s.rows.reshape(-1)[slot_at], -1)
+        self.interaction_rows = np.where(has, self._rows[slot_at], -1)
         self.interaction_moved = push
-        terminated = goal
-        truncated = ~goal & (s.steps >= cfg.max_steps)
-        done = terminated | truncated
+        truncated = s.steps >= cfg.max_steps
+        truncated &= ~goal
+        done = goal | truncated
 
         # views after the step (see env.N_STATIC_VIEWS): the robot's old cell is free or still
-        # the robot's; in front: an object that stayed, a wall, the robot on the goal, or the
-        # robot; behind a movable object: the pushed object or what blocked it (object, wall,
-        # goal); when nothing is behind, the front cell is written twice.
+        # the robot's; in front an object that stayed, or the wall / robot / robot on goal; at b
+        # the pushed object or what blocked it (object, wall, goal), or the front view again.
         obj = N_STATIC_VIEWS + slot
-        v_front = np.where(has & ~push, obj, np.where(ter == WALL, 1, np.where(goal, 5, 3)))
-        v_behind = np.where(push, obj, np.where(occ_b >= 0, N_STATIC_VIEWS + occ_b, np.where(ter_b == WALL, 1, 4)))
-        cells = np.stack([pos, front, np.where(movable, behind, front)], axis=1)
-        views = np.stack([np.where(moved, 2, 3), v_front, np.where(movable, v_behind, v_front)], axis=1)
+        v_front = np.where(has & ~push, obj, _FRONT_VIEW[ter])
+        v_b = np.where(push, obj, np.where(occ_b >= 0, N_STATIC_VIEWS + occ_b, _BLOCK_VIEW[ter_b]))
+        cells, views = self._cells, self._views
+        cells[:, 0], cells[:, 1], cells[:, 2] = pos, front, b
+        views[:, 0], views[:, 1], views[:, 2] = np.where(moved, 2, 3), v_front, np.where(movable, v_b, v_front)
         at = (self._cell0[:, None] + cells).ravel()
         new_items = s.view_items[(self._view0 + views).ravel()]
 
@@ -164,9 +172,9 @@ class SARBatch:
             keys = self.next_key[done_ids]
             s.reset(done_ids, keys, self.belief)
             self.next_key[done_ids] = next_keys(keys)
-        return self._write(at, new_items, done), reward, terminated, truncated, done_ids, final, stats
+        return self._write(at, new_items, done_ids), reward, goal, truncated, done_ids, final, stats
 
-    def _write(self, at: np.ndarray, new_items: np.ndarray, done: np.ndarray) -> Any:
+    def _write(self, at: np.ndarray, new_items: np.ndarray, done_ids: np.ndarray) -> Any:
         """Bring the other buffer (last written two steps ago) up to date: the cells of the last
         step with their views then, then this step's cells; sub-envs reset since it was written
         are rewritten whole."""
@@ -175,11 +183,10 @@ class SARBatch:
         out[self._last_at] = self._last_items
         out[at] = new_items
         self._last_at, self._last_items = at, new_items
-        full = self.pending[self.cur] | done
-        self.pending[self.cur] = False
-        self.pending[1 - self.cur] |= done
-        if full.any():
-            ids = np.flatnonzero(full)
+        stale = self.pending[self.cur]
+        self.pending[self.cur], self.pending[1 - self.cur] = stale[:0], done_ids
+        if stale.size or done_ids.size:
+            ids = np.union1d(stale, done_ids)
             write_cells(buf, s, ids[:, None], ids[:, None],
                         np.broadcast_to(np.arange(self.cfg.cells), (ids.size, self.cfg.cells)))
         write_vectors(buf, s, slice(None), slice(None))
@@ -188,6 +195,10 @@ class SARBatch:
     def images(self, indices: Sequence[int]) -> list[np.ndarray]:
         """RGB pictures of sub-envs ``indices``."""
         return [render_frame(self.state, int(i)) for i in indices]
+
+
+_FRONT_VIEW = np.array([3, 1, 5])    # terrain FREE, WALL, GOAL in front (no object): robot, wall, robot on goal
+_BLOCK_VIEW = np.array([2, 1, 4])    # terrain behind a blocked push (no object): -, wall, goal
 
 
 def _pairs(a: Any, b: Any) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -1,0 +1,128 @@
+"""Speed of the SAR env: the natively vectorised numpy env against the original-style setup.
+
+The original code ran one Python env per process, 10 processes in Stable-Baselines3's
+``SubprocVecEnv``. As its stand-in we run our single env ``SearchAndRescueEnv`` the same way
+(``SubprocVecEnv`` of 10); the vectorised env is ``SearchAndRescueVecEnv`` with 256 and 1024
+sub-envs. Every setup takes uniformly random actions; auto-reset is part of the timing.
+
+Script mode (medians of interleaved rounds, side by side, and the ratio)::
+
+    .venv/bin/python tests/benchmarks/bench_env.py [--rounds 7] [--seconds 0.5]
+
+pytest-benchmark mode (the file name is outside pytest's default ``test_*.py`` pattern, so name
+it on the command line)::
+
+    .venv/bin/python -m pytest tests/benchmarks/bench_env.py --benchmark-enable
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from causalbench_sar.rl.env import SearchAndRescueEnv
+from causalbench_sar.rl.vec_env import SearchAndRescueVecEnv
+
+SUBPROC_ENVS = 10
+
+
+def make_single() -> SearchAndRescueEnv:
+    """One original-style env (module level, so worker processes can import it)."""
+    return SearchAndRescueEnv()
+
+
+def vec_env(num_envs: int) -> SearchAndRescueVecEnv:
+    """The vectorised env, reset from seed 0."""
+    venv = SearchAndRescueVecEnv(num_envs)
+    venv.reset(seed=0)
+    return venv
+
+
+def subproc_env():
+    """Our single env, one per process, in SB3's SubprocVecEnv of 10: the original's setup."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = SubprocVecEnv([make_single for _ in range(SUBPROC_ENVS)])
+    venv.seed(0)
+    venv.reset()
+    return venv
+
+
+def stepper(venv, seed: int = 0) -> Callable[[int], int]:
+    """A function taking ``k`` random-action vec steps; it returns the env steps taken."""
+    rng = np.random.default_rng(seed)
+    n = venv.num_envs
+
+    def run(k: int) -> int:
+        for _ in range(k):
+            venv.step(rng.integers(0, 4, n))
+        return k * n
+
+    return run
+
+
+def rate(run: Callable[[int], int], seconds: float) -> float:
+    """Env steps per second of ``run`` over at least ``seconds`` (blocks doubled until then)."""
+    k = 1
+    while True:
+        start = time.perf_counter()
+        steps = run(k)
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return steps / elapsed
+        k *= 2
+
+
+# -- pytest-benchmark -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("num_envs", [256, 1024])
+def test_bench_vec_env_steps(benchmark, num_envs):
+    run = stepper(vec_env(num_envs))
+    steps = benchmark(run, 20)
+    assert steps == 20 * num_envs
+
+
+@pytest.mark.slow
+def test_bench_subproc_baseline(benchmark):
+    venv = subproc_env()
+    try:
+        run = stepper(venv)
+        assert benchmark(run, 20) == 20 * SUBPROC_ENVS
+    finally:
+        venv.close()
+
+
+# -- script mode ----------------------------------------------------------------------------------
+
+def main() -> None:
+    """Measure each setup in interleaved rounds and print the medians and the ratios."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--seconds", type=float, default=0.5, help="minimum time per measurement")
+    args = parser.parse_args()
+    setups = {"vec 256": vec_env(256), "vec 1024": vec_env(1024), "subproc 10": subproc_env()}
+    runs = {name: stepper(v) for name, v in setups.items()}
+    samples: dict[str, list[float]] = {name: [] for name in setups}
+    try:
+        for name, run in runs.items():
+            run(5)                                   # warm up
+        for _ in range(args.rounds):
+            for name, run in runs.items():
+                samples[name].append(rate(run, args.seconds))
+    finally:
+        setups["subproc 10"].close()
+    base = statistics.median(samples["subproc 10"])
+    print(f"{'setup':<12}{'median steps/s':>16}{'min':>14}{'max':>14}{'x subproc':>11}")
+    for name, xs in samples.items():
+        med = statistics.median(xs)
+        print(f"{name:<12}{med:>16,.0f}{min(xs):>14,.0f}{max(xs):>14,.0f}{med / base:>11.1f}")
+    print(f"({args.rounds} interleaved rounds of >= {args.seconds}s each; 'subproc 10' is our single env "
+          f"in SB3 SubprocVecEnv with {SUBPROC_ENVS} processes, the stand-in for the original)")
+
+
+if __name__ == "__main__":
+    main()
