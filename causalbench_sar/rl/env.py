@@ -195,22 +195,30 @@ def pool_belief(pool: ObjectPool, belief: Belief) -> np.ndarray:
         if p.shape != pool.movable.shape:
             raise InputError(f"belief: the callable returned {p.size} values for {pool.movable.size} rows")
     else:
-        if pool.types is None:
-            raise InputError("belief: a per-type table needs discrete features; pass a callable instead")
-        if isinstance(belief, Mapping):
-            table = np.full(pool.n_types, 0.5)
-            for key, value in belief.items():
-                idx = np.ravel_multi_index(tuple(int(k) for k in np.atleast_1d(key)), pool.levels) \
-                    if np.ndim(key) else int(key)
-                table[idx] = value
-        else:
-            table = np.asarray(belief, dtype=np.float64).reshape(-1)
-            if table.size != pool.n_types:
-                raise InputError(f"belief: expected {pool.n_types} per-type probabilities, got {table.size}")
-        p = table[pool.types]
+        p = _type_table(pool, belief)[pool.types]
     if not np.all((p >= 0) & (p <= 1)):
         raise InputError("belief: probabilities must lie in [0, 1]")
     return p.astype(np.float32)
+
+
+def _type_table(pool: ObjectPool, belief: Mapping[Any, float] | Sequence[float] | np.ndarray) -> np.ndarray:
+    """A per-type P(movable) table (length ``n_types``) from an array or a mapping."""
+    if pool.types is None:
+        raise InputError("belief: a per-type table needs discrete features; pass a callable instead")
+    if not isinstance(belief, Mapping):
+        table = np.asarray(belief, dtype=np.float64).reshape(-1)
+        if table.size != pool.n_types:
+            raise InputError(f"belief: expected {pool.n_types} per-type probabilities, got {table.size}")
+        return table
+    table = np.full(pool.n_types, 0.5)
+    for key, value in belief.items():
+        codes = tuple(int(k) for k in np.atleast_1d(key))
+        try:
+            table[np.ravel_multi_index(codes, pool.levels) if len(codes) > 1 else codes[0]] = value
+        except (ValueError, IndexError):
+            raise InputError(f"belief: type {key!r} is not a type index or a tuple of "
+                             f"{len(pool.levels)} feature codes") from None
+    return table
 
 
 # -- configuration --------------------------------------------------------------------------------
@@ -258,10 +266,11 @@ def make_config(*, grid_size: int = 20, num_objects: int = 18, num_starts: int =
             raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
     if observation not in OBS_MODES:
         raise InputError(f"observation: expected one of {', '.join(OBS_MODES)}, got {observation!r}")
-    if not np.isfinite(immovable_penalty) or immovable_penalty < 0:
+    if (isinstance(immovable_penalty, bool) or not isinstance(immovable_penalty, (int, float, np.number))
+            or not np.isfinite(immovable_penalty) or immovable_penalty < 0):
         raise InputError(f"immovable_penalty: expected a number >= 0, got {immovable_penalty!r}")
-    free = min(int(candidate_cells(int(grid_size), np.array([r]), np.array([c])).sum())
-               for r, c in room_origins(int(grid_size), bool(random_room)))
+    r0, c0 = np.array(room_origins(int(grid_size), bool(random_room))).T
+    free = int(candidate_cells(int(grid_size), r0, c0).sum(axis=1).min())
     if num_objects + num_starts > free:
         raise InputError(f"num_objects: {num_objects} objects and {num_starts} start cells need "
                          f"{num_objects + num_starts} free cells; a {grid_size}x{grid_size} grid has {free}")
@@ -615,6 +624,7 @@ class SearchAndRescueEnv(gym.Env):
         self.action_space = spaces.Discrete(4)
         self._belief = pool_belief(self.cfg.pool, belief)
         self._next_key: np.uint64 | None = None
+        self._buf: Any = None
         self._deltas = ACTION_ROWS * self.cfg.grid_size + ACTION_COLS
 
     @property
@@ -662,6 +672,8 @@ class SearchAndRescueEnv(gym.Env):
         if s.robot[0] == s.goal[0] or s.steps[0] >= cfg.max_steps:
             raise RuntimeError("step() called after the episode ended; call reset()")
         a = int(action)
+        if not 0 <= a < 4:
+            raise InputError(f"action: expected 0..3, got {action!r}")
         pos = int(s.robot[0])
         front = pos + int(self._deltas[a])
         behind = front + int(self._deltas[a])

@@ -52,9 +52,9 @@ class SARBatch:
         self.bufs = [empty_observation(self.space, self.n) for _ in range(2)]
         self.buf_items = [grid_items(b, self.state.width) for b in self.bufs]
         self.cur = 0
-        self.pending = [np.zeros(0, np.int64), np.zeros(0, np.int64)]
+        self.pending = [np.zeros(0, np.int64)] * 2       # per buffer: sub-envs to rewrite whole
         self.next_key = np.zeros(self.n, np.uint64)
-        self.started = np.zeros(self.n, bool)
+        self.started = False
         self.interaction_rows = np.full(self.n, -1, np.int64)
         self.interaction_moved = np.zeros(self.n, bool)
         all_ = np.arange(self.n)
@@ -82,17 +82,17 @@ class SARBatch:
     def reset(self, seeds: Sequence[int | None]) -> dict[str, np.ndarray] | np.ndarray:
         """Start an episode in every sub-env: seed ``seeds[i]``'s key, else the chained key
         (a fresh random key for a sub-env that never ran)."""
-        keys = np.array([seed_key(sd) if sd is not None else self.next_key[i] if self.started[i]
+        keys = np.array([seed_key(sd) if sd is not None else self.next_key[i] if self.started
                          else np.random.SeedSequence().generate_state(1, np.uint64)[0]
                          for i, sd in enumerate(seeds)], np.uint64)
         self.state.reset(self._all, keys, self.belief)
         self.next_key[:] = next_keys(keys)
-        self.started[:] = True
+        self.started = True
         full = observe(self.state, self._all)
         for buf in self.bufs:
             for dst, src in _pairs(buf, full):
                 dst[...] = src
-        self.pending = [self.pending[0][:0], self.pending[1][:0]]
+        self.pending = [self._all[:0], self._all[:0]]
         self._last_at = self._last_at[:0]
         self._last_items = self._last_items[:0]
         self.interaction_rows = np.full(self.n, -1, np.int64)
@@ -279,6 +279,7 @@ class SearchAndRescueVecEnv(VecEnv):
         """Nothing to release."""
 
     def _all_envs(self, indices: Any, what: str) -> list[int]:
+        """The indices, which must name every sub-env (they share one configuration)."""
         idx = list(self._get_indices(indices))
         if sorted(idx) != list(range(self.num_envs)):
             raise InputError(f"{what}: sub-envs share one configuration; expected indices=None")
