@@ -13,8 +13,8 @@ from gymnasium.utils.env_checker import check_env
 
 from causalbench_sar.errors import InputError
 from causalbench_sar.rl import ENV_ID
-from causalbench_sar.rl.env import (GOAL, MOVABLE_LETTERS, ROOM_LETTERS, SearchAndRescueEnv, goal_reward,
-                                    grid_channels, observe, save_strip_png)
+from causalbench_sar.rl.env import (GOAL, MOVABLE_LETTERS, ROOM_LETTERS, SearchAndRescueEnv, episode_frames,
+                                    goal_reward, grid_channels, observe, save_strip_png)
 from causalbench_sar.rl.vec_env import SearchAndRescueVecEnv, SearchAndRescueVectorEnv
 
 UP, DOWN, LEFT, RIGHT = range(4)
@@ -378,6 +378,9 @@ def test_render_and_png_strip(tmp_path):
     img = np.asarray(Image.open(path).convert("RGB"))
     assert img.shape == (2 * 240 + 4, 2 * 240 + 4, 3)
     assert np.array_equal(img[:240, :240], frames[0]) and np.array_equal(img[244:, 244:], frames[3])
+    short = SearchAndRescueEnv(render_mode="rgb_array", max_steps=30)
+    strip = episode_frames(short, lambda obs: UP, seed=1, every=10)
+    assert len(strip) == 4 and all(f.shape == (240, 240, 3) for f in strip)   # steps 0, 10, 20, 30
 
 
 # -- bad input -------------------------------------------------------------------------------------

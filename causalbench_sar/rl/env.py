@@ -582,6 +582,20 @@ def png_bytes(image: np.ndarray) -> bytes:
             + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
 
 
+def episode_frames(env: SearchAndRescueEnv, policy: Callable[[Any], int], seed: int | None = None,
+                   every: int = 1, max_frames: int = 40) -> list[np.ndarray]:
+    """Play one episode of ``env`` (``render_mode="rgb_array"``) with ``policy(obs) -> action``
+    and keep the frame of every ``every``-th step, the first and the last (at most ``max_frames``)."""
+    obs, _ = env.reset(seed=seed)
+    frames, t, done = [env.render()], 0, False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        t, done = t + 1, terminated or truncated
+        if (t % every == 0 or done) and len(frames) < max_frames:
+            frames.append(env.render())
+    return frames
+
+
 def save_strip_png(frames: Sequence[np.ndarray], path: str | Path, columns: int = 10, gap: int = 4) -> Path:
     """Lay frames out left to right, ``columns`` per row, ``gap`` white pixels apart, into a PNG."""
     if not frames:
