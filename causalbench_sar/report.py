@@ -754,12 +754,13 @@ CI_NOTE = ("Bands and brackets are 95% bootstrap confidence intervals of the mea
 
 
 def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | None) -> str:
-    rows = found.rows
+    rows, curves = found.rows, found.curves
     failed = int((rows["error"] != "").sum())
-    grid = sorted(found.curves["n"].unique())
-    lines = [f"{len(rows)} fits ({failed} failed) of {rows['universe'].nunique()} universe(s) and "
-             f"{rows['learner'].nunique()} learner(s), with n = {ranges(grid, grid)} and "
-             f"{found.curves['replicate'].nunique()} dataset replicate(s) per n.",
+    grid = sorted(curves["n"].unique())
+    lines = [f"{len(rows)} fits in all ({failed} failed). Curves: {len(curves)} fits of "
+             f"{summary['U'].nunique()} universe(s) and {summary['L'].nunique()} learner(s), with "
+             f"n = {ranges(grid, grid)} and {curves['replicate'].nunique()} dataset replicate(s) per n."
+             + (f" Scale results: {len(found.scale)} rows." if len(found.scale) else ""),
              "Universes: " + ", ".join(dict.fromkeys(summary["U"])) + ".",
              "Learners: " + ", ".join(_learner_order(summary)) + " (empty and random are baselines).",
              CI_NOTE]
@@ -846,7 +847,11 @@ def _scale_section(found: Runs, out_dir: Path, paper: Mapping[str, Any] | None) 
     text = ("For each value of the parameter, the smallest n whose mean over datasets reaches the target, "
             "with a 95% bootstrap CI (datasets resampled, the first n recomputed). An x at the top marks a "
             "target never reached within the sampled sizes; a bound of inf lies beyond them.")
-    shown = scale.rename(columns={"value": "param value", "n": "first n"})
+    shown = scale.assign(learner=_labels(scale, "learner", "learner_params"),
+                         target=[f"{m} {op} {fmt(float(t))}" for m, op, t in zip(scale["metric"], scale["op"],
+                                                                               scale["target"])])
+    shown = shown[["universe", "param", "value", "learner", "target", "n", "ci_low", "ci_high", "datasets"]]
+    shown = shown.rename(columns={"value": "param value", "n": "first n"})
     caption = f"Samples needed against the parameter (largest sampled n: {fmt(top)})."
     return (_p(text) + table(shown) + _fig(scale_figure(scale, top, paper), out_dir, "scale",
                                            "smallest n reaching the target against the parameter", caption))
