@@ -502,6 +502,7 @@ def scale_figure(scale: pd.DataFrame, top: float, paper: Mapping[str, Any] | Non
                 ax.plot([d for d, _ in stated], [n for _, n in stated], ls="", marker="D", color="0.3",
                         mec="black", label=f"paper (stated, precision >= {fmt(float(paper['target']))})")
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_xlabel(str(param))
             ax.set_ylabel("smallest n reaching the target")
             ax.set_ylim(0, top + 1)
