@@ -16,7 +16,7 @@ from rich.table import Table
 
 from . import data, universes
 from .errors import InputError
-from .params import parse_pairs, parse_spec
+from .params import parse_pairs, parse_spec, split_specs
 
 try:  # typer >= 0.20 carries its own copy of click
     from typer._click.exceptions import ClickException, NoArgsIsHelpError
@@ -28,7 +28,9 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 universes_app = typer.Typer(no_args_is_help=True, help="The universe registry.")
 learners_app = typer.Typer(no_args_is_help=True, help="The bank of structure learners.")
 app.add_typer(universes_app, name="universes")
+runs_app = typer.Typer(no_args_is_help=True, help="Stored runs.")
 app.add_typer(learners_app, name="learners")
+app.add_typer(runs_app, name="runs")
 out = Console()
 
 
@@ -193,6 +195,132 @@ def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
         table.add_row(e["from"], e["to"], f"{e['weight']:+.3f}")
     out.print(table)
     out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in info.items()))
+
+
+def _specs(text: str, flag: str) -> list[tuple[str, dict[str, Any]]]:
+    return [parse_spec(s) for s in split_specs(text)] or [parse_spec(text)]
+
+
+def _learner_specs(text: str, param: list[str]) -> list[tuple[str, dict[str, Any]]]:
+    """Learner specs from ``--learner A[:k=v],B`` and ``--param A.k=v`` flags."""
+    specs = _specs(text, "--learner")
+    by_name = {name: params for name, params in specs}
+    for item in param:
+        head, sep, rest = item.partition(".")
+        if not sep or head not in by_name:
+            raise InputError(f"--param {item}: expected LEARNER.key=value with LEARNER one of {list(by_name)}")
+        by_name[head].update(parse_pairs(rest, f"--param {head}"))
+    return specs
+
+
+def _run_dir(run_dir: Optional[Path], kind: str) -> Path:
+    if run_dir is not None:
+        return run_dir
+    import datetime as dt
+
+    return Path("runs") / f"{kind}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+BACKEND_HELP = "local (joblib processes), dask (a Dask cluster) or serial."
+
+
+@app.command()
+def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], each NAME[:k=v,...]."),
+          learner: str = typer.Option(..., "--learner", "-l", help="L[,L...], each NAME[:k=v,...]."),
+          samples: str = typer.Option("1:30", "--samples", help="a:b, a:b:step or a,b,c."),
+          datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
+          restarts: int = typer.Option(1, "--restarts", help="Fits per dataset (random inits or bootstrap)."),
+          bootstrap: bool = typer.Option(False, "--bootstrap", help="Restarts fit row resamples."),
+          sortnregress: bool = typer.Option(False, "--sortnregress", help="Add the sortnregress artefact check."),
+          seed: int = typer.Option(0, "--seed", help="Root seed."),
+          jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
+          backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
+          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+          run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
+          param: list[str] = typer.Option([], "--param", "-p", help="LEARNER.key=value; repeatable."),
+          report: bool = typer.Option(True, "--report/--no-report", help="Write the HTML report at the end."),
+          ) -> None:
+    """SHD, precision and every metric against sample size: one row per fit, resumable."""
+    from . import sweep
+
+    spec = sweep.SweepSpec(universes=_specs(universe, "--universe"), learners=_learner_specs(learner, param),
+                           samples=sweep.parse_range(samples), datasets=datasets, restarts=restarts, seed=seed,
+                           bootstrap=bootstrap, sortnregress=sortnregress)
+    where = _run_dir(run_dir, "curve")
+    rows = sweep.run(spec, where, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv)
+    out.print(f"{len(rows)} fits stored in {where}")
+    if report:
+        _report(where, None)
+
+
+@app.command()
+def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help="A family, NAME[:k=v,...]."),
+          param: str = typer.Option("nodes=2:9", "--param", help="The varied parameter, KEY=a:b or KEY=a,b,c."),
+          target: str = typer.Option("paper_precision>=0.75", "--target", help="METRIC>=VALUE (or <=, >, <)."),
+          learner: str = typer.Option("notears-lasso:w_threshold=0.8,beta=0.01,max_iter=50", "--learner", "-l",
+                                      help="L[,L...], each NAME[:k=v,...]."),
+          max_samples: int = typer.Option(30, "--max-samples", help="Largest n tried."),
+          datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
+          seed: int = typer.Option(0, "--seed", help="Root seed."),
+          jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
+          backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
+          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+          run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
+          as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+          ) -> None:
+    """Fig 8: for each value of a family parameter, the smallest n whose mean metric reaches a target."""
+    from . import sweep
+
+    name, fixed = parse_spec(universe)
+    key, sep, values = param.partition("=")
+    if not sep or not key.strip():
+        raise InputError(f"--param {param}: expected KEY=a:b or KEY=a,b,c")
+    where = _run_dir(run_dir, "scale")
+    result = sweep.scale(name, key.strip(), sweep.parse_range(values, f"--param {key}"), target, where,
+                         learners_=_specs(learner, "--learner"), max_samples=max_samples, universe_params=fixed,
+                         datasets=datasets, seed=seed, backend=backend, jobs=jobs, scheduler=scheduler,
+                         command=sys.argv)
+    if as_json:
+        _emit(result.to_dict(orient="records"))
+        return
+    table = Table(*map(str, result.columns))
+    for row in result.itertuples(index=False):
+        table.add_row(*(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row))
+    out.print(table)
+    out.print(f"stored in {where}")
+
+
+@runs_app.command("list")
+def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to look for runs."),
+              as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+    """List the runs under a folder: kind, universes, learners, cells stored and expected."""
+    from . import runs
+
+    df = runs.list_runs(root)
+    if as_json:
+        _emit(df.to_dict(orient="records"))
+        return
+    table = Table(*df.columns)
+    for row in df.itertuples(index=False):
+        table.add_row(*map(str, row))
+    out.print(table)
+
+
+def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
+    from . import report
+
+    target = out_dir or Path("reports") / run_dir.resolve().name
+    index = report.write_report(run_dir, target, **kwargs)
+    out.print(f"report: {index}")
+    return index
+
+
+@app.command("report")
+def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
+               out_dir: Optional[Path] = typer.Option(None, "--out", help="Default: reports/<run name>."),
+               ) -> None:
+    """Write index.html and PNG figures for a run."""
+    _report(run_dir, out_dir)
 
 
 def main() -> None:

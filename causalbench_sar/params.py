@@ -36,3 +36,15 @@ def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
     if not name.strip():
         raise InputError(f"{spec!r}: expected NAME or NAME:key=value,...")
     return name.strip(), parse_pairs(rest, name.strip())
+
+
+def split_specs(text: str) -> list[str]:
+    """Split ``A:k=v,k=v,B,C:k=v`` into specs: an item holding ``=`` but no ``:`` continues the
+    previous spec's parameters."""
+    specs: list[str] = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        if "=" in item and ":" not in item and specs:
+            specs[-1] += "," + item
+        else:
+            specs.append(item)
+    return specs

@@ -43,11 +43,11 @@ class NotConvergedWarning(UserWarning):
     """A fit stopped before meeting its tolerance; ``info_.converged`` is False."""
 
 
-def check_data(X: Any, name: str = "X") -> tuple[np.ndarray, list[str]]:
+def check_data(X: Any, name: str = "X", min_rows: int = 2) -> tuple[np.ndarray, list[str]]:
     """Turn a DataFrame or array into a float64 array and column names, or raise InputError.
 
-    Rejected, each with one line: non-numeric columns, NaN or infinite values, fewer than two
-    rows, and fewer than one column. Columns whose name starts with ``_`` (such as the ``_do``
+    Rejected, each with one line: non-numeric columns, NaN or infinite values, fewer than
+    ``min_rows`` rows, and fewer than one column. Columns whose name starts with ``_`` (such as the ``_do``
     intervention mark) are dropped first.
     """
     if isinstance(X, pd.DataFrame):
@@ -68,8 +68,8 @@ def check_data(X: Any, name: str = "X") -> tuple[np.ndarray, list[str]]:
         columns = [f"X{i}" for i in range(arr.shape[1])]
     if arr.shape[1] < 1:
         raise InputError(f"{name}: no columns")
-    if arr.shape[0] < 2:
-        raise InputError(f"{name}: {arr.shape[0]} row(s); at least 2 are needed")
+    if arr.shape[0] < min_rows:
+        raise InputError(f"{name}: {arr.shape[0]} row(s); at least {min_rows} are needed")
     if not np.isfinite(arr).all():
         raise InputError(f"{name}: contains NaN or infinite values")
     return arr, columns
@@ -85,6 +85,10 @@ class Learner:
     # Whether a constant column is a data error (it is for score-based learners that divide by
     # its variance; the paper's tiny samples often have one, so most learners accept it).
     rejects_constant: ClassVar[bool] = False
+    # The fewest rows a fit accepts. One row says nothing about dependence, so it is an error,
+    # except for learners that reproduce a reference that accepts it (the paper's sweeps start
+    # at n = 1) and for the baselines compared with them.
+    min_rows: ClassVar[int] = 2
 
     def __init__(self, *, w_threshold: float = 0.3, standardize: bool = False,
                  forbidden_edges: Sequence[Edge] | None = None,
@@ -141,7 +145,7 @@ class Learner:
         return allowed
 
     def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
-        arr, columns = check_data(X)
+        arr, columns = check_data(X, min_rows=self.min_rows)
         sd = arr.std(axis=0)
         if self.rejects_constant and np.any(sd == 0):
             raise InputError(f"X: column {columns[int(np.argmax(sd == 0))]!r} is constant")
