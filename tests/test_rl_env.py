@@ -271,6 +271,8 @@ def test_paper_codes():
 # -- the vectorised env ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("options", [dict(num_objects=12, max_steps=40),
+                                     dict(num_objects=0, history=0, max_steps=30, observation="no-belief",
+                                          universe="sar-xor", belief=[0.1, 0.9, 0.9, 0.1]),
                                      dict(num_objects=6, max_steps=25, random_room=True, observation="paper",
                                           universe="paper-3var-two-parents", immovable_penalty=0.1)])
 def test_vector_env_replays_single_env(options):

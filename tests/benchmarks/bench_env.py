@@ -17,6 +17,7 @@ it on the command line)::
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -65,15 +66,17 @@ def stepper(venv, seed: int = 0) -> Callable[[int], int]:
     return run
 
 
-def rate(run: Callable[[int], int], seconds: float) -> float:
-    """Env steps per second of ``run`` over at least ``seconds`` (blocks doubled until then)."""
+def rate(run: Callable[[int], int], seconds: float) -> tuple[float, float]:
+    """Env steps per wall-clock second and per CPU second of this process (blocks of ``run``
+    doubled until one lasts ``seconds``). On a loaded machine the CPU rate is what one free core
+    would give; for the subprocess setup it leaves out the workers' CPU, so only wall counts."""
     k = 1
     while True:
-        start = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         steps = run(k)
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return steps / elapsed
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+        if wall >= seconds:
+            return steps / wall, steps / max(cpu, 1e-9)
         k *= 2
 
 
@@ -106,22 +109,28 @@ def main() -> None:
     args = parser.parse_args()
     setups = {"vec 256": vec_env(256), "vec 1024": vec_env(1024), "subproc 10": subproc_env()}
     runs = {name: stepper(v) for name, v in setups.items()}
-    samples: dict[str, list[float]] = {name: [] for name in setups}
+    walls: dict[str, list[float]] = {name: [] for name in setups}
+    cpus: dict[str, list[float]] = {name: [] for name in setups}
     try:
-        for name, run in runs.items():
+        for run in runs.values():
             run(5)                                   # warm up
         for _ in range(args.rounds):
             for name, run in runs.items():
-                samples[name].append(rate(run, args.seconds))
+                wall, cpu = rate(run, args.seconds)
+                walls[name].append(wall)
+                cpus[name].append(cpu)
     finally:
         setups["subproc 10"].close()
-    base = statistics.median(samples["subproc 10"])
-    print(f"{'setup':<12}{'median steps/s':>16}{'min':>14}{'max':>14}{'x subproc':>11}")
-    for name, xs in samples.items():
+    base = statistics.median(walls["subproc 10"])
+    print(f"{'setup':<12}{'median wall steps/s':>21}{'min':>12}{'max':>12}{'x subproc':>11}"
+          f"{'median CPU steps/s':>20}")
+    for name, xs in walls.items():
         med = statistics.median(xs)
-        print(f"{name:<12}{med:>16,.0f}{min(xs):>14,.0f}{max(xs):>14,.0f}{med / base:>11.1f}")
+        cpu = "n/a" if name.startswith("subproc") else f"{statistics.median(cpus[name]):,.0f}"
+        print(f"{name:<12}{med:>21,.0f}{min(xs):>12,.0f}{max(xs):>12,.0f}{med / base:>11.1f}{cpu:>20}")
     print(f"({args.rounds} interleaved rounds of >= {args.seconds}s each; 'subproc 10' is our single env "
-          f"in SB3 SubprocVecEnv with {SUBPROC_ENVS} processes, the stand-in for the original)")
+          f"in SB3 SubprocVecEnv with {SUBPROC_ENVS} processes, the stand-in for the original; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
 
 
 if __name__ == "__main__":
