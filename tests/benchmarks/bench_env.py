@@ -44,10 +44,11 @@ def vec_env(num_envs: int) -> SearchAndRescueVecEnv:
 
 
 def subproc_env():
-    """Our single env, one per process, in SB3's SubprocVecEnv of 10: the original's setup."""
+    """Our single env, one per process, in SB3's SubprocVecEnv of 10: the original's setup
+    (forked, so workers start fast; the steps do not depend on the start method)."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = SubprocVecEnv([make_single for _ in range(SUBPROC_ENVS)])
+    venv = SubprocVecEnv([make_single for _ in range(SUBPROC_ENVS)], start_method="fork")
     venv.seed(0)
     venv.reset()
     return venv
