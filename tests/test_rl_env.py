@@ -318,6 +318,8 @@ def test_sb3_vec_env_api_and_autoreset():
         for i, env in enumerate(singles):
             o, r, te, tr, info = env.step(actions[i])
             assert dones[i] == (te or tr) and reward[i] == np.float32(r)
+            assert venv.interaction_rows[i] == info["interaction_row"]
+            assert venv.interaction_moved[i] == info["object_moved"]
             if dones[i]:
                 assert same(infos[i]["terminal_observation"], o)
                 assert infos[i]["TimeLimit.truncated"] == tr

@@ -246,6 +246,21 @@ class SearchAndRescueVecEnv(VecEnv):
         """The validated options (``env.SARConfig``)."""
         return self.batch.cfg
 
+    @property
+    def pool(self) -> ObjectPool:
+        """The object pool: ``pool.features[row]`` are the features of pool row ``row``."""
+        return self.batch.pool
+
+    @property
+    def interaction_rows(self) -> np.ndarray:
+        """Per sub-env, the pool row of the object bumped in the last step (-1 if none)."""
+        return self.batch.interaction_rows
+
+    @property
+    def interaction_moved(self) -> np.ndarray:
+        """Per sub-env, whether the object bumped in the last step moved."""
+        return self.batch.interaction_moved
+
     def set_belief(self, belief: Belief) -> None:
         """Replace the movability belief; each sub-env shows it from its next episode."""
         self.batch.set_belief(belief)
