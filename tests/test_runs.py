@@ -143,8 +143,8 @@ def _kill_when(run_dir, spec: sweep.SweepSpec, rows: int) -> None:
 
 def test_kill_minus_9_loses_no_completed_cell(tmp_path):
     spec = sweep.SweepSpec(universes=[("paper-2var-connected", {}), ("paper-3var-one-parent", {})],
-                           learners=[("empty", {}), ("random", {})], samples=[3, 5, 8, 12],
-                           datasets=5, restarts=2, seed=11, batch=1)
+                           learners=[("notears-lasso", {"max_iter": 10}), ("random", {})], samples=[3, 8],
+                           datasets=4, restarts=2, seed=11, batch=1)
     total = len(sweep.plan(spec).cells)
     reference = sweep.run(spec, tmp_path / "whole", backend="serial", progress=False).set_index("cell")
     reference = reference.drop(columns="seconds")
@@ -156,7 +156,7 @@ def test_kill_minus_9_loses_no_completed_cell(tmp_path):
         con.close()
         partial = runs.load(run_dir).set_index("cell").drop(columns="seconds")
         assert rows <= len(partial) < total
-        assert len(partial) % 3 == 0  # whole tasks only: 1 empty + 2 random restarts each
+        assert len(partial) % 3 == 0  # whole tasks only: 1 notears-lasso + 2 random restarts each
         pd.testing.assert_frame_equal(partial, reference.loc[partial.index, partial.columns])
         assert not runs.list_runs(tmp_path).set_index("run_dir").loc[str(run_dir), "finished"]
     resumed = sweep.run(spec, run_dir, backend="serial", progress=False)

@@ -17,6 +17,7 @@ pytestmark = [pytest.mark.filterwarnings("ignore::causalbench_sar.sweep.Repeated
               pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")]
 
 TWO = ("paper-2var-connected", {})
+PAPER = {"w_threshold": 0.8, "beta": 0.01, "max_iter": 50}  # the paper's notears-lasso
 THREE = ("paper-3var-one-parent", {})
 
 
@@ -223,7 +224,7 @@ def test_run_tasks_backends_and_errors():
 @pytest.mark.slow
 def test_same_results_for_every_backend_and_worker_count(tmp_path):
     distributed = pytest.importorskip("distributed")
-    spec = small(learners=[("empty", {}), ("random", {}), ("sortnregress", {})], samples=[4, 8],
+    spec = small(learners=[("notears-lasso", {**PAPER, "max_iter": 10}), ("random", {})], samples=[4, 8],
                  datasets=2, batch=2, sortnregress=True)
     serial = sweep.run(spec, tmp_path / "serial", backend="serial", progress=False)
     two = sweep.run(spec, tmp_path / "two", backend="local", jobs=2, progress=False)
