@@ -284,24 +284,34 @@ def cell_data(cell: Cell, root: int, bootstrap: bool = False) -> pd.DataFrame:
     return X
 
 
-def _fit(name: str, params: dict[str, Any], seeds: Sequence[int | None],
+def _fit(name: str, params: dict[str, Any], extras: Sequence[dict[str, Any]],
          Xs: Sequence[pd.DataFrame]) -> list[Any]:
     """Fitted learners (or error messages) for each dataset: one ``fit_many`` call when every
-    dataset shares the learner's parameters; one fit per dataset when seeds differ or when the
-    batch raised, so that one bad dataset fails only its own cell."""
-    if all(s is None for s in seeds) and len(Xs) > 1:
+    dataset shares the learner's parameters; one fit per dataset when a dataset brings its own
+    (a per-cell seed, the truth's density for ``random``) or when the batch raised, so that one
+    bad dataset fails only its own cell."""
+    if not any(extras) and len(Xs) > 1:
         try:
             return list(learners.get(name, **params).fit_many(list(Xs)))
         except FIT_ERRORS:
             pass  # fitted one by one below
     out: list[Any] = []
-    for seed, X in zip(seeds, Xs):
-        extra = {} if seed is None else {"seed": seed}
+    for extra, X in zip(extras, Xs):
         try:
-            out.append(learners.get(name, **params, **extra).fit_many([X])[0])
+            out.append(learners.get(name, **{**params, **extra}).fit_many([X])[0])
         except FIT_ERRORS as exc:
             out.append(f"{type(exc).__name__}: {exc}")
     return out
+
+
+def _truth_density(truth: np.ndarray) -> float:
+    """The share of the d(d-1)/2 variable pairs that the true DAG joins (0 for one variable)."""
+    pairs = len(truth) * (len(truth) - 1) / 2
+    return float(truth.sum() / pairs) if pairs else 0.0
+
+
+FROM_TRUTH: dict[str, Callable[[np.ndarray], Any]] = {"density": _truth_density}
+"""Learner parameters a sweep can fill in from the true graph (see ``Learner.from_truth``)."""
 
 
 def _evaluate(truth: np.ndarray, fitted: learners.Learner) -> dict[str, float]:
@@ -344,13 +354,17 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         warnings.simplefilter("ignore", NotConvergedWarning)  # recorded as converged = False
         if task.sortnregress:
             keys = list(by_key)
-            for k, fitted in zip(keys, _fit(SORTNREGRESS, {}, [None] * len(keys), [Xs[k] for k in keys])):
+            for k, fitted in zip(keys, _fit(SORTNREGRESS, {}, [{}] * len(keys), [Xs[k] for k in keys])):
                 if not isinstance(fitted, str):
                     shared[k].update({f"{SORTNREGRESS}_{m}": v for m, v in _evaluate(truths[k], fitted).items()})
         for lp in task.learners:
             mine = [c for c in cells if c.learner == lp.name and c.learner_params == lp.text]
             seeds = [c.learner_seed(task.root) if lp.seeded else None for c in mine]
-            results = _fit(lp.name, lp.params, seeds, [Xs[data_key(c)] for c in mine])
+            from_truth = [p for p in learners.learner_class(lp.name).from_truth if lp.params.get(p) is None]
+            extras = [({"seed": s} if s is not None else {}) |
+                      {p: FROM_TRUTH[p](truths[data_key(c)]) for p in from_truth}
+                      for c, s in zip(mine, seeds)]
+            results = _fit(lp.name, lp.params, extras, [Xs[data_key(c)] for c in mine])
             fits.update({c.key: (seed, fitted) for c, seed, fitted in zip(mine, seeds, results)})
     rows = []
     for cell in cells:

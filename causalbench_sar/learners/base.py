@@ -89,6 +89,9 @@ class Learner:
     # except for learners that reproduce a reference that accepts it (the paper's sweeps start
     # at n = 1) and for the baselines compared with them.
     min_rows: ClassVar[int] = 2
+    # Parameters that a sweep fills in from the true graph when they are left None (a baseline
+    # such as ``random`` takes the truth's edge density; see ``sweep.FROM_TRUTH``).
+    from_truth: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, *, w_threshold: float = 0.3, standardize: bool = False,
                  forbidden_edges: Sequence[Edge] | None = None,

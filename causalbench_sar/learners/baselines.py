@@ -111,6 +111,7 @@ class Empty(Learner):
 
     name: ClassVar[str] = "empty"
     description: ClassVar[str] = "no edges"
+    min_rows: ClassVar[int] = 1
 
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
         d = X.shape[1]
@@ -121,8 +122,9 @@ class RandomDAG(Learner):
     """A random DAG that ignores the data: a uniform random order, then each allowed pair gets
     an edge, pointing along the order, with probability ``density``.
 
-    ``density`` is the expected fraction of the d(d-1)/2 pairs joined by an edge; a sweep that
-    wants the truth's density passes ``edges / (d(d-1)/2)``. ``None`` means 0.5, the choice
+    ``density`` is the expected fraction of the d(d-1)/2 pairs joined by an edge; a sweep fills
+    in the truth's density, ``edges / (d(d-1)/2)``, when it is None (``from_truth``). A plain
+    fit with ``None`` uses 0.5, the choice
     that makes every skeleton equally likely. Edge weights are 1. The learner holds one random
     stream seeded by ``seed``: successive fits draw successive DAGs (so ``deterministic`` is
     False), and the same seed gives the same sequence of DAGs.
@@ -131,6 +133,8 @@ class RandomDAG(Learner):
     name: ClassVar[str] = "random"
     description: ClassVar[str] = "random order, Bernoulli(density) edges along it"
     deterministic: ClassVar[bool] = False
+    min_rows: ClassVar[int] = 1
+    from_truth: ClassVar[tuple[str, ...]] = ("density",)
 
     def __init__(self, *, density: float | None = None, seed: int | None = 0, w_threshold: float = 0.3,
                  standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
