@@ -58,9 +58,9 @@ def test_forbidden_edges_are_zeroed(name):
 
 
 @pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
-def test_too_few_rows_give_no_edges(name):
-    X = np.array([[0, 1, 0], [1, 0, 1]])  # n=2, d=3, binary: no BIC noise estimate possible
-    model = get(name).fit(X)
+@pytest.mark.parametrize("X", [[[0, 1, 0], [1, 0, 1]], [[1, 0, 1]]], ids=["n=2", "n=1"])
+def test_too_few_rows_give_no_edges(name, X):
+    model = get(name).fit(np.array(X))  # d=3 binary: no BIC noise estimate possible
     assert model.weights_.shape == (3, 3)
     assert not model.adjacency_.any()
 

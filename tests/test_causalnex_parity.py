@@ -1,8 +1,8 @@
 """Parity with the paper's learner: our notears-lasso against CausalNex from_pandas_lasso.
 
-200 datasets from the five paper worlds (40 each, n cycling through 2..30; a single row is not a
-dataset for our learners, see ``check_data``) are fitted by both with the paper's parameters,
-CausalNex in one worker call.
+200 datasets from the five paper worlds (40 each, n cycling through 1..30, or 2..30 while
+notears-lasso's ``min_rows`` is 2) are fitted by both with the paper's parameters, CausalNex in
+one worker call.
 
 Where two columns are identical (always so for movability = texture without flips) the problem
 is symmetric under swapping them: from W = 0 exact arithmetic keeps w_ij = w_ji, and only
@@ -29,13 +29,14 @@ WORLDS = ("paper-2var-connected", "paper-2var-independent", "paper-3var-one-pare
 PER_WORLD = 40
 
 
-def paper_datasets() -> list[tuple[str, np.ndarray]]:
-    """(world, data) pairs: 40 per world, the k-th with n = 2 + k % 29, each from its own seed."""
+def paper_datasets(min_rows: int) -> list[tuple[str, np.ndarray]]:
+    """(world, data) pairs: 40 per world, the k-th with n cycling through min_rows..30."""
     out = []
     for world in WORLDS:
         u = universes.get(world)
         for k in range(PER_WORLD):
-            frame = u.sample(2 + k % 29, seed=data.cell_seed(42, "parity", world, k))
+            n = min_rows + k % (31 - min_rows)
+            frame = u.sample(n, seed=data.cell_seed(42, "parity", world, k))
             out.append((world, frame.to_numpy(dtype=np.float64)))
     return out
 
@@ -57,7 +58,8 @@ def edge_found(A: np.ndarray) -> bool:
 @pytest.mark.skipif(not CausalNexPeer().available(),
                     reason="CausalNex venv .venv-causalnex missing: run make causalnex-venv")
 def test_notears_lasso_matches_causalnex_on_paper_worlds():
-    cases = paper_datasets()
+    learner = get("notears-lasso", **PAPER)
+    cases = paper_datasets(learner.min_rows)
     theirs = [f["adjacency"] for f in
               CausalNexPeer().fit_many([X for _, X in cases], None, "from_pandas_lasso", PAPER)]
 
@@ -65,7 +67,6 @@ def test_notears_lasso_matches_causalnex_on_paper_worlds():
     groups: dict[tuple[str, int], list[int]] = defaultdict(list)
     for i, (world, X) in enumerate(cases):
         groups[(world, X.shape[0])].append(i)
-    learner = get("notears-lasso", **PAPER)
     ours: list[np.ndarray] = [np.empty(0)] * len(cases)
     for indices in groups.values():
         for i, model in zip(indices, learner.fit_many([cases[i][1] for i in indices])):

@@ -25,8 +25,8 @@ def paper_data(n: int, seed: int) -> np.ndarray:
 @pytest.mark.causalnex
 @needs_venv
 def test_peer_round_trips_and_finds_texture_movability():
-    """One worker call: five 3-column datasets and, unnamed, one 2-column (texture, movability)."""
-    datasets = [paper_data(30, seed) for seed in range(5)] + [paper_data(30, 5)[:, [0, 2]]]
+    """One worker call: five 3-column datasets, one 2-column (texture, movability), one row."""
+    datasets = [paper_data(30, seed) for seed in range(5)] + [paper_data(30, 5)[:, [0, 2]], paper_data(1, 6)]
     fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso", PAPER)
     assert len(fits) == len(datasets)
     for X, fit in zip(datasets, fits):
@@ -34,7 +34,7 @@ def test_peer_round_trips_and_finds_texture_movability():
         d = X.shape[1]
         assert W.shape == A.shape == (d, d) and np.isfinite(W).all()
         np.testing.assert_array_equal(A, (np.abs(W) >= PAPER["w_threshold"]) & (W != 0))
-        if d == 3:  # with two identical columns NOTEARS can stall at the symmetric W = 0 point
+        if d == 3 and len(X) > 1:  # two identical columns can stall NOTEARS at a symmetric point
             assert A[0, 2] + A[2, 0] == 1  # the texture - movability edge, in one direction
         assert fit["seconds"] > 0 and isinstance(fit["converged"], bool)
         assert fit["h"] >= 0

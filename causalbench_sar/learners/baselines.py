@@ -77,11 +77,12 @@ class SortnRegress(Learner):
 
     Not scale-invariant by design (it exploits var-sortability); with ``standardize=True`` all
     variances are 1 and the order is the column order. Fewer rows than non-constant columns
-    plus one gives no edges; forbidden edges are zeroed after the fit.
+    plus one (one row, in particular) gives no edges; forbidden edges are zeroed after the fit.
     """
 
     name: ClassVar[str] = "sortnregress"
     description: ClassVar[str] = "sort by variance, regress on predecessors with BIC lasso (Reisach et al. 2021)"
+    min_rows: ClassVar[int] = 1  # a baseline for the paper's sweeps, which start at n = 1 (no edges)
 
     def __init__(self, *, w_threshold: float = 0.0, standardize: bool = False,
                  forbidden_edges=None, required_edges=None) -> None:

@@ -157,6 +157,7 @@ class _CausalNexLearner(Learner):
     """
 
     method: ClassVar[str] = ""
+    min_rows: ClassVar[int] = 1  # CausalNex fits one row, and the paper's sweeps start at n = 1
 
     def _peer_params(self) -> dict[str, Any]:
         raise NotImplementedError
