@@ -175,18 +175,19 @@ class _CausalNexLearner(Learner):
 
 
 class CausalNexLasso(_CausalNexLearner):
-    """CausalNex ``from_pandas_lasso``: NOTEARS with an L1 penalty beta * sum|W|, as the paper ran it.
+    """CausalNex ``from_pandas_lasso``: NOTEARS with an L1 penalty beta * sum|W|, the paper's learner.
 
-    Defaults are the paper's call: ``w_threshold=0.8, beta=0.01, max_iter=50`` (h_tol is
-    CausalNex's 1e-8).
+    Defaults match ``notears-lasso``'s, so that the two compare like with like: CausalNex's own
+    (``max_iter=100, h_tol=1e-8, w_threshold=0``) and ``beta=0.1`` (CausalNex has no default).
+    The paper called it with ``w_threshold=0.8, beta=0.01, max_iter=50``.
     """
 
     name: ClassVar[str] = "causalnex-lasso"
     description: ClassVar[str] = "CausalNex 0.12.2 from_pandas_lasso (reference peer, subprocess)"
     method: ClassVar[str] = "from_pandas_lasso"
 
-    def __init__(self, *, beta: float = 0.01, max_iter: int = 50, h_tol: float = 1e-8,
-                 w_threshold: float = 0.8, standardize: bool = False,
+    def __init__(self, *, beta: float = 0.1, max_iter: int = 100, h_tol: float = 1e-8,
+                 w_threshold: float = 0.0, standardize: bool = False,
                  forbidden_edges=None, required_edges=None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
