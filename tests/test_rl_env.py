@@ -271,6 +271,7 @@ def test_paper_codes():
 # -- the vectorised env ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("options", [dict(num_objects=12, max_steps=40),
+                                     dict(max_steps=1), dict(max_steps=2, observation="paper-noncausal"),
                                      dict(num_objects=0, history=0, max_steps=30, observation="no-belief",
                                           universe="sar-xor", belief=[0.1, 0.9, 0.9, 0.1]),
                                      dict(num_objects=6, max_steps=25, random_room=True, observation="paper",
@@ -298,7 +299,7 @@ def test_vector_env_replays_single_env(options):
                     assert infos[k][i] == info[k]
                 o, _ = env.reset()
             assert same(as_rows(obs, i), o)
-    assert episodes > 2 * len(seeds)
+    assert episodes >= 2 * len(seeds)
 
 
 def test_sb3_vec_env_api_and_autoreset():

@@ -90,9 +90,9 @@ def stream(keys: np.ndarray, start: int, count: int) -> np.ndarray:
     return _mix(np.asarray(keys, dtype=np.uint64)[:, None] + j[None, :] * _GAMMA)
 
 
-def uniforms(keys: np.ndarray, start: int, count: int) -> np.ndarray:
-    """The same draws as floats in [0, 1): the top 53 bits times 2**-53."""
-    return (stream(keys, start, count) >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
+def unit(draws: np.ndarray) -> np.ndarray:
+    """Draws as floats in [0, 1): the top 53 bits times 2**-53."""
+    return (draws >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
 
 
 def seed_key(seed: int) -> np.uint64:
@@ -100,11 +100,6 @@ def seed_key(seed: int) -> np.uint64:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
     return np.random.SeedSequence(int(seed)).generate_state(1, np.uint64)[0]
-
-
-def next_keys(keys: np.ndarray) -> np.ndarray:
-    """The keys of the episodes that follow: draw 0 of each key's stream."""
-    return stream(keys, 0, 1)[:, 0]
 
 
 def goal_reward(steps_before: np.ndarray | int, max_steps: int) -> np.ndarray | float:
@@ -393,17 +388,19 @@ class EpisodeState:
         self._cand_o = candidate_cells(g, r0, c0)
         self._letters_o = origin + _LETTERS[:, 0] * g + _LETTERS[:, 1]
 
-    def reset(self, ids: np.ndarray, keys: np.ndarray, belief: np.ndarray) -> None:
-        """Start new episodes in sub-envs ``ids`` from their keys (vectorised over ``ids``).
+    def reset(self, ids: np.ndarray, keys: np.ndarray, belief: np.ndarray) -> np.ndarray:
+        """Start new episodes in sub-envs ``ids`` from their keys (vectorised over ``ids``) and
+        return the keys of the episodes that follow them.
 
-        Draws of key k: 1, 2 room row/col; 3 start pick; 4 .. 4+G*G-1 cell order (the
-        candidate cells sorted by their draw: the first ``num_starts`` are the start
-        candidates, the next ``num_objects`` the object cells); then one draw per object slot
-        choosing its pool row. ``belief`` is P(movable) per pool row.
+        Draws of key k: 0 the next episode's key; 1, 2 room row/col; 3 start pick; 4 .. 4+G*G-1
+        cell order (the candidate cells sorted by their draw: the first ``num_starts`` are the
+        start candidates, the next ``num_objects`` the object cells); then one draw per object
+        slot choosing its pool row. ``belief`` is P(movable) per pool row.
         """
         cfg, g = self.cfg, self.cfg.grid_size
         b = len(ids)
-        u = uniforms(keys, 0, 4 + cfg.cells + cfg.n_slots)
+        draws = stream(keys, 0, 4 + cfg.cells + cfg.n_slots)
+        u = unit(draws)
         if cfg.random_room:
             span = g - ROOM_SIZE - 1
             oi = (u[:, 1] * span).astype(np.int64) * span + (u[:, 2] * span).astype(np.int64)
@@ -455,6 +452,7 @@ class EpisodeState:
         self.n_immovable[ids] = 0
         self.actions[ids] = -1
         self.keys[ids] = keys
+        return draws[:, 0]
 
 
 # -- observations ---------------------------------------------------------------------------------
@@ -659,9 +657,7 @@ class SearchAndRescueEnv(gym.Env):
             key = self._next_key
         else:
             key = np.uint64(self.np_random.integers(0, 2 ** 63))
-        keys = np.array([key], np.uint64)
-        self._next_key = next_keys(keys)[0]
-        self.state.reset(np.array([0]), keys, self._belief)
+        self._next_key = self.state.reset(np.array([0]), np.array([key], np.uint64), self._belief)[0]
         self._buf = observe(self.state, np.array([0]))
         return self._obs(), self._info(-1, False)
 

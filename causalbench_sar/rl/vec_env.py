@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from ..errors import InputError
 from .env import (ACTION_COLS, ACTION_ROWS, FREE, GOAL, N_STATIC_VIEWS, WALL, Belief, EpisodeState,
-                  ObjectPool, empty_observation, goal_reward, grid_items, make_config, next_keys,
+                  ObjectPool, empty_observation, goal_reward, grid_items, make_config,
                   observe, pool_belief, render_frame, seed_key, write_cells, write_vectors)
 
 EPISODE_KEYS = ("goal_reached", "steps", "movable_interactions", "immovable_interactions")
@@ -85,8 +85,7 @@ class SARBatch:
         keys = np.array([seed_key(sd) if sd is not None else self.next_key[i] if self.started
                          else np.random.SeedSequence().generate_state(1, np.uint64)[0]
                          for i, sd in enumerate(seeds)], np.uint64)
-        self.state.reset(self._all, keys, self.belief)
-        self.next_key[:] = next_keys(keys)
+        self.next_key[:] = self.state.reset(self._all, keys, self.belief)
         self.started = True
         full = observe(self.state, self._all)
         for buf in self.bufs:
@@ -169,9 +168,7 @@ class SARBatch:
             final = observe(s, done_ids)
             stats = dict(zip(EPISODE_KEYS, (goal[done_ids], s.steps[done_ids].copy(),
                                             s.n_movable[done_ids].copy(), s.n_immovable[done_ids].copy())))
-            keys = self.next_key[done_ids]
-            s.reset(done_ids, keys, self.belief)
-            self.next_key[done_ids] = next_keys(keys)
+            self.next_key[done_ids] = s.reset(done_ids, self.next_key[done_ids], self.belief)
         return self._write(at, new_items, done_ids), reward, goal, truncated, done_ids, final, stats
 
     def _write(self, at: np.ndarray, new_items: np.ndarray, done_ids: np.ndarray) -> Any:
