@@ -1,0 +1,170 @@
+"""GOLEM (Ng, Ghassami and Zhang 2020, "On the role of sparsity and DAG constraints for learning
+linear DAGs"): a Gaussian likelihood score with soft sparsity and acyclicity penalties, minimised
+by Adam over the weighted adjacency matrix W.
+
+For centred data X (n x d) and S = X^T X, the residual sums of squares are the diagonal of
+R(W) = (I - W)^T S (I - W), so after S is formed a step costs O(d^3), whatever n is:
+
+    EV (equal noise variances):     L(W) = d/2 log tr R(W)        - log|det(I - W)|
+    NV (non-equal noise variances): L(W) = 1/2 sum_j log R(W)_jj  - log|det(I - W)|
+
+    score(W) = L(W) + lambda1 ||W||_1 + lambda2 h(W),   h(W) = tr exp(W o W) - d,
+
+with gradients  d tr R / dW = -2 S (I - W),  d log|det(I - W)| / dW = -(I - W)^{-T},
+d h / dW = 2 W o exp(W o W)^T.  W starts at zero (EV) or at the EV solution (NV), so a fit is
+deterministic: no seed.
+
+Deviations from the paper's code: numpy with these closed-form gradients instead of TensorFlow
+autograd (a torch version spent 0.5-6 ms a step on our busy 2-core machine against 0.05-0.25 ms
+here); 8000 Adam steps by default instead of 1e5, with the paper's learning rate 1e-3, which on
+ER2 graphs with d=10, n=1000 reaches nearly the same graph in about a second. GOLEM has no hard
+constraint, so ``info_.converged`` says whether the final h(W) is at most ``h_tol`` (default 1e-3:
+with lambda2 = 5, GOLEM-EV settles near h = 1e-4..6e-4 on those graphs, GOLEM-NV near 1e-5,
+and both threshold to DAGs there).
+"""
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import InputError
+from .base import FitInfo, Learner
+
+
+def golem_score(W: np.ndarray, S: np.ndarray, *, equal_variances: bool, lambda1: float,
+                lambda2: float) -> tuple[float, np.ndarray]:
+    """The GOLEM score of W (see the module docstring) and its (sub)gradient."""
+    d = S.shape[0]
+    A = np.eye(d) - W
+    SA = S @ A
+    rss = (A * SA).sum(axis=0)
+    if equal_variances:
+        likelihood = 0.5 * d * np.log(rss.sum())
+        grad = -d * SA / rss.sum()
+    else:
+        likelihood = 0.5 * np.log(rss).sum()
+        grad = -SA / rss
+    E = sla.expm(W * W)
+    score = (likelihood - np.linalg.slogdet(A)[1] + lambda1 * np.abs(W).sum()
+             + lambda2 * (np.trace(E) - d))
+    grad = grad + np.linalg.inv(A).T + lambda1 * np.sign(W) + lambda2 * 2 * W * E.T
+    return float(score), grad
+
+
+def _adam_golem(S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, *, equal_variances: bool,
+                lambda1: float, lambda2: float, num_iter: int, lr: float) -> np.ndarray:
+    """Minimise the GOLEM score from W0 by ``num_iter`` Adam steps (beta 0.9, 0.999; eps 1e-8).
+
+    ``allowed`` masks W: the diagonal and forbidden edges stay 0.
+    """
+    mask = allowed.astype(np.float64)
+    W = W0 * mask
+    m = np.zeros_like(W)
+    v = np.zeros_like(W)
+    for t in range(1, num_iter + 1):
+        _, g = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
+        g *= mask
+        m = 0.9 * m + 0.1 * g
+        v = 0.999 * v + 0.001 * g * g
+        W = W - lr * (m / (1 - 0.9 ** t)) / (np.sqrt(v / (1 - 0.999 ** t)) + 1e-8)
+    return W
+
+
+def one_blas_thread():
+    """A context that holds BLAS to one thread (threadpoolctl), restoring it on exit.
+
+    Our matrices are d x d with small d, where threads only cost: on the shared 2-core machine
+    under load, scipy's expm of a 3 x 3 matrix took 0.4-1.8 ms with two OpenBLAS threads and
+    17-56 us with one. Every learner here runs its solve inside this context.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
+def notears_h(W: np.ndarray) -> float:
+    """The NOTEARS acyclicity h(W) = tr exp(W o W) - d (zero exactly when W is a DAG)."""
+    return float(np.trace(sla.expm(W * W)) - W.shape[0])
+
+
+class _Golem(Learner):
+    """Shared parameters and validation of the two GOLEM variants."""
+
+    def __init__(self, *, lambda1: float, lambda2: float = 5.0, num_iter: int = 8000,
+                 learning_rate: float = 1e-3, h_tol: float = 1e-3, w_threshold: float = 0.3,
+                 standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        for key, value in (("lambda1", lambda1), ("lambda2", lambda2)):
+            if not value >= 0:
+                raise InputError(f"{self.name}: {key} must be >= 0, got {value}")
+        if not isinstance(num_iter, int) or isinstance(num_iter, bool) or num_iter < 1:
+            raise InputError(f"{self.name}: num_iter must be a positive integer, got {num_iter!r}")
+        for key, value in (("learning_rate", learning_rate), ("h_tol", h_tol)):
+            if not value > 0:
+                raise InputError(f"{self.name}: {key} must be > 0, got {value}")
+        self.lambda1 = lambda1
+        self.lambda2 = lambda2
+        self.num_iter = num_iter
+        self.learning_rate = learning_rate
+        self.h_tol = h_tol
+
+    def _run(self, S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, equal_variances: bool,
+             lambda1: float) -> np.ndarray:
+        return _adam_golem(S, allowed, W0, equal_variances=equal_variances, lambda1=lambda1,
+                           lambda2=self.lambda2, num_iter=self.num_iter, lr=self.learning_rate)
+
+
+def _scatter(X: np.ndarray) -> np.ndarray:
+    """S = X^T X of the column-centred data."""
+    Xc = X - X.mean(axis=0)
+    return Xc.T @ Xc
+
+
+class GolemEV(_Golem):
+    """GOLEM-EV: linear SEM with equal noise variances; paper defaults lambda1=2e-2, lambda2=5."""
+
+    name: ClassVar[str] = "golem-ev"
+    description: ClassVar[str] = "GOLEM, equal-variance Gaussian likelihood + L1 + soft h(W) (Ng et al. 2020)"
+
+    def __init__(self, *, lambda1: float = 2e-2, **kwargs) -> None:
+        super().__init__(lambda1=lambda1, **kwargs)
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        """Adam on the EV score from W = 0 (no edges at all when every column is constant)."""
+        S = _scatter(X)
+        if not S.any():
+            return np.zeros(allowed.shape), FitInfo()
+        with one_blas_thread():
+            W = self._run(S, allowed, np.zeros(allowed.shape), True, self.lambda1)
+            h = notears_h(W)
+        return W, FitInfo(iterations=self.num_iter, h=h, converged=h <= self.h_tol)
+
+
+class GolemNV(_Golem):
+    """GOLEM-NV: non-equal noise variances, started from the GOLEM-EV solution (as in the paper).
+
+    The EV stage uses ``ev_lambda1`` (the EV default 2e-2), the same lambda2 and ``num_iter``;
+    ``info_.iterations`` counts the Adam steps of both stages.
+    """
+
+    name: ClassVar[str] = "golem-nv"
+    description: ClassVar[str] = "GOLEM, non-equal-variance likelihood, initialised by GOLEM-EV (Ng et al. 2020)"
+    rejects_constant: ClassVar[bool] = True  # log R(W)_jj -> -inf for a zero-variance column j
+
+    def __init__(self, *, lambda1: float = 2e-3, ev_lambda1: float = 2e-2, **kwargs) -> None:
+        super().__init__(lambda1=lambda1, **kwargs)
+        if not ev_lambda1 >= 0:
+            raise InputError(f"{self.name}: ev_lambda1 must be >= 0, got {ev_lambda1}")
+        self.ev_lambda1 = ev_lambda1
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        """Adam on the EV score from W = 0, then on the NV score from the EV solution."""
+        S = _scatter(X)
+        with one_blas_thread():
+            W_ev = self._run(S, allowed, np.zeros(allowed.shape), True, self.ev_lambda1)
+            W = self._run(S, allowed, W_ev, False, self.lambda1)
+            h = notears_h(W)
+        return W, FitInfo(iterations=2 * self.num_iter, h=h, converged=h <= self.h_tol)

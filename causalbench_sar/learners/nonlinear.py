@@ -1,0 +1,134 @@
+"""Nonlinear NOTEARS with MLPs (Zheng, Dan, Aragam, Ravikumar and Xing 2020, "Learning sparse
+nonparametric DAGs"), with scipy's L-BFGS-B.
+
+Each variable j has its own one-hidden-layer MLP  f_j(x) = sum_k v_jk sigmoid(a_jk . x + b_jk)
++ c_j  over all d inputs. The first-layer weights a_jk[i] are split as a = a+ - a- with a+, a- >= 0,
+so the L1 penalty is linear and the bounds of L-BFGS-B hold forbidden inputs (i = j and edges
+outside ``allowed``) at exactly 0. The weighted graph is  W_ij = ||(a_j1[i], ..., a_jm[i])||_2,
+and acyclicity is NOTEARS' h(W) = tr exp(W o W) - d. The augmented Lagrangian
+
+    1/(2n) ||X - f(X)||^2 + lambda1 sum(a+ + a-) + lambda2/2 (||a||^2 + ||v||^2)
+        + rho/2 h^2 + alpha h
+
+is minimised by L-BFGS-B for increasing rho (x10 until h falls below a quarter of its last
+value), then alpha += rho h, until h <= h_tol or rho >= rho_max, as in the reference (defaults
+too: 10 hidden units, lambda1 = lambda2 = 0.01, 100 dual steps, h_tol 1e-8, rho_max 1e16).
+
+The gradient is written out (backpropagation through one hidden layer, and
+d h / d a_jk[i] = 2 a_jk[i] exp(W o W)_ji) rather than taken from torch autograd: on our shared
+2-core machine one torch evaluation cost 2-8x a numpy one (2.1 vs 0.3 ms at d=3, n=10; 6-8 vs
+3.5 ms at d=10, n=1000, single-threaded), and torch's OpenMP threads fought BLAS's under load.
+tests/test_torch_learners.py checks this gradient against torch autograd.
+
+The initial weights are random (a+, a- ~ U(0, 1/sqrt(d)), the rest ~ U(+-1/sqrt(fan-in))), drawn
+from numpy's generator for ``seed``: the same seed gives the same W, and a sweep passes restart
+seeds, so ``deterministic`` is False. ``info_.iterations`` counts dual-ascent (alpha) updates.
+"""
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.optimize as sopt
+
+from ..errors import InputError
+from .base import FitInfo, Learner
+from .golem import one_blas_thread
+
+
+def _blocks(theta: np.ndarray, d: int, m: int) -> tuple[np.ndarray, ...]:
+    """Views a+, a- [j, k, i], b [j, k], v [j, k], c [j] of the flat parameter vector."""
+    sizes = np.cumsum([0, d * m * d, d * m * d, d * m, d * m, d])
+    pos, neg, b, v, c = (theta[sizes[k]:sizes[k + 1]] for k in range(5))
+    return pos.reshape(d, m, d), neg.reshape(d, m, d), b.reshape(d, m), v.reshape(d, m), c
+
+
+def mlp_objective(theta: np.ndarray, X: np.ndarray, m: int, lambda1: float, lambda2: float,
+                  rho: float, alpha: float) -> tuple[float, np.ndarray]:
+    """The augmented Lagrangian of NOTEARS-MLP (module docstring) at theta, and its gradient."""
+    n, d = X.shape
+    pos, neg, b, v, c = _blocks(theta, d, m)
+    a = pos - neg
+    H = 1.0 / (1.0 + np.exp(-((X @ a.reshape(d * m, d).T).reshape(n, d, m) + b)))
+    R = np.einsum("njk,jk->nj", H, v) + c - X
+    E = sla.expm((a * a).sum(axis=1).T)
+    h = np.trace(E) - d
+    value = (0.5 / n * (R * R).sum() + lambda1 * (pos.sum() + neg.sum())
+             + 0.5 * lambda2 * ((a * a).sum() + (v * v).sum()) + 0.5 * rho * h * h + alpha * h)
+    dR = R / n
+    dZ = dR[:, :, None] * v * H * (1.0 - H)
+    da = ((dZ.reshape(n, d * m).T @ X).reshape(d, m, d) + lambda2 * a
+          + (rho * h + alpha) * 2.0 * a * E[:, None, :])
+    dv = np.einsum("njk,nj->jk", H, dR) + lambda2 * v
+    grad = np.concatenate([(da + lambda1).ravel(), (lambda1 - da).ravel(), dZ.sum(axis=0).ravel(),
+                           dv.ravel(), dR.sum(axis=0)])
+    return float(value), grad
+
+
+class NotearsMLP(Learner):
+    """NOTEARS-MLP: one MLP per variable, first-layer group norms as edge weights."""
+
+    name: ClassVar[str] = "notears-mlp"
+    description: ClassVar[str] = "nonlinear NOTEARS with one MLP per variable (Zheng et al. 2020)"
+    deterministic: ClassVar[bool] = False
+
+    def __init__(self, *, hidden: int = 10, lambda1: float = 0.01, lambda2: float = 0.01,
+                 max_iter: int = 100, h_tol: float = 1e-8, rho_max: float = 1e16, seed: int = 0,
+                 w_threshold: float = 0.3, standardize: bool = False, forbidden_edges=None,
+                 required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        for key, value in (("hidden", hidden), ("max_iter", max_iter)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise InputError(f"{self.name}: {key} must be a positive integer, got {value!r}")
+        for key, value in (("lambda1", lambda1), ("lambda2", lambda2)):
+            if not value >= 0:
+                raise InputError(f"{self.name}: {key} must be >= 0, got {value}")
+        if not h_tol > 0:
+            raise InputError(f"{self.name}: h_tol must be > 0, got {h_tol}")
+        if not rho_max > 1:
+            raise InputError(f"{self.name}: rho_max must be > 1 (rho starts at 1), got {rho_max}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise InputError(f"{self.name}: seed must be an integer >= 0, got {seed!r}")
+        self.hidden = hidden
+        self.lambda1 = lambda1
+        self.lambda2 = lambda2
+        self.max_iter = max_iter
+        self.h_tol = h_tol
+        self.rho_max = rho_max
+        self.seed = seed
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        """Dual ascent on the augmented Lagrangian, each primal step by L-BFGS-B."""
+        d, m = X.shape[1], self.hidden
+        rng = np.random.default_rng(self.seed)
+        open_input = np.tile(np.broadcast_to(allowed.T[:, None, :], (d, m, d)).ravel(), 2)
+        theta = np.concatenate([rng.uniform(0, 1 / np.sqrt(d), open_input.size) * open_input,
+                                rng.uniform(-1, 1, d * m) / np.sqrt(d),
+                                rng.uniform(-1, 1, d * m + d) / np.sqrt(m)])
+        bounds = ([(0.0, None if ok else 0.0) for ok in open_input]
+                  + [(None, None)] * (2 * d * m + d))
+        args = (X, m, self.lambda1, self.lambda2)
+
+        def h_at(theta: np.ndarray) -> float:
+            pos, neg, *_ = _blocks(theta, d, m)
+            return float(np.trace(sla.expm(((pos - neg) ** 2).sum(axis=1).T)) - d)
+
+        rho, alpha, h, outer = 1.0, 0.0, np.inf, 0
+        with one_blas_thread():
+            for outer in range(1, self.max_iter + 1):
+                while True:
+                    theta = sopt.minimize(mlp_objective, theta, args=args + (rho, alpha), jac=True,
+                                          method="L-BFGS-B", bounds=bounds).x
+                    h_new = h_at(theta)
+                    if h_new <= 0.25 * h or rho >= self.rho_max:
+                        break
+                    rho *= 10
+                h = h_new
+                alpha += rho * h
+                if h <= self.h_tol or rho >= self.rho_max:
+                    break
+        pos, neg, *_ = _blocks(theta, d, m)
+        W = np.sqrt(((pos - neg) ** 2).sum(axis=1).T)
+        return W, FitInfo(iterations=outer, h=h, converged=h <= self.h_tol)
