@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: setup
-	$(BIN)/causalbench demo
+	$(BIN)/causalbench reproduce discovery
 
 test: setup
 	$(BIN)/python -m pytest

@@ -31,6 +31,8 @@ app.add_typer(universes_app, name="universes")
 runs_app = typer.Typer(no_args_is_help=True, help="Stored runs.")
 app.add_typer(learners_app, name="learners")
 app.add_typer(runs_app, name="runs")
+reproduce_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, with the paper's settings.")
+app.add_typer(reproduce_app, name="reproduce")
 out = Console()
 
 
@@ -321,6 +323,24 @@ def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
                ) -> None:
     """Write index.html and PNG figures for a run."""
     _report(run_dir, out_dir)
+
+
+@reproduce_app.command("discovery")
+def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discovery"), "--run-dir",
+                                                     help="Where results go (resumes)."),
+                        out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder."),
+                        datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
+                        seed: int = typer.Option(0, "--seed", help="Root seed."),
+                        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
+                        backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
+                        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+                        ) -> None:
+    """Figs 3-8: the paper's learner and metrics beside corrected metrics, modern learners and baselines."""
+    from . import reproduce
+
+    where = reproduce.discovery(run_dir, datasets=datasets, seed=seed, backend=backend, jobs=jobs,
+                                scheduler=scheduler, command=sys.argv)
+    _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)")
 
 
 def main() -> None:
