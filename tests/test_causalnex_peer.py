@@ -36,7 +36,7 @@ def test_peer_round_trips_and_finds_texture_movability():
         np.testing.assert_array_equal(A, (np.abs(W) >= PAPER["w_threshold"]) & (W != 0))
         if d == 3 and len(X) > 1:  # two identical columns can stall NOTEARS at a symmetric point
             assert A[0, 2] + A[2, 0] == 1  # the texture - movability edge, in one direction
-        assert fit["seconds"] > 0 and isinstance(fit["converged"], bool)
+        assert fit["seconds"] > 0 and fit["cpu_seconds"] > 0 and isinstance(fit["converged"], bool)
         assert fit["h"] >= 0
 
 

@@ -4,9 +4,9 @@ CausalNex pins numpy < 1.24 and pandas < 2, so it cannot be imported here. ``Cau
 writes a batch of datasets to an ``.npz`` file and the parameters to JSON in a temporary folder,
 runs ``_causalnex_worker.py`` once under the CausalNex venv's python (``python -I``, so nothing of
 this environment leaks in), and reads back, per dataset, the weight matrix (rows causes), the
-adjacency thresholded by CausalNex's own rule, the seconds of the CausalNex call alone (measured
-inside the worker: subprocess start and the ~6 s import of ``causalnex.structure`` are excluded)
-and whether CausalNex warned that it did not converge.
+adjacency thresholded by CausalNex's own rule, the wall and CPU seconds of the CausalNex call
+alone (measured inside the worker: subprocess start and the ~6 s import of ``causalnex.structure``
+are excluded) and whether CausalNex warned that it did not converge.
 
 The venv's python is ``$CAUSALBENCH_CAUSALNEX_PYTHON`` if set, else ``.venv-causalnex/bin/python``
 under the repository root (when the package is an editable checkout) or else the current folder.
@@ -108,8 +108,8 @@ class CausalNexPeer:
         keyword arguments of ``from_pandas_lasso(df, beta, max_iter, h_tol, w_threshold,
         tabu_edges)`` or ``from_pandas(...)``. Returns, per dataset in order, a dict with
         ``weights`` (d x d, rows causes, unthresholded), ``adjacency`` (int8, the graph the
-        thresholded CausalNex call returns), ``seconds`` (the CausalNex call alone),
-        ``converged`` and ``h`` (acyclicity of ``weights``).
+        thresholded CausalNex call returns), ``seconds`` and ``cpu_seconds`` (wall and process CPU
+        time of the CausalNex call alone), ``converged`` and ``h`` (acyclicity of ``weights``).
         """
         checked = _check_params(method, dict(params or {}))
         arrays = [np.asarray(X, dtype=np.float64) for X in datasets]
@@ -140,7 +140,9 @@ class CausalNexPeer:
                 raise RuntimeError(f"CausalNex worker failed (exit {done.returncode}): {tail[0]}")
             with np.load(folder / "result.npz") as result:
                 out = [{"weights": result[f"weights{k}"], "adjacency": result[f"adjacency{k}"],
-                        "seconds": float(result["seconds"][k]), "converged": bool(result["converged"][k])}
+                        "seconds": float(result["seconds"][k]),
+                        "cpu_seconds": float(result["cpu_seconds"][k]),
+                        "converged": bool(result["converged"][k])}
                        for k in range(len(arrays))]
         for fit in out:
             fit["h"] = _h(fit["weights"])

@@ -1,21 +1,24 @@
 """Speed against CausalNex 0.12.2 (the paper's library), both measured in the same run.
 
 CausalNex runs in its worker (``learners/causalnex_peer.py``), which times each
-``from_pandas_*`` call alone: the subprocess start and the ~6 s import of
-``causalnex.structure`` are excluded. Ours is timed in-process with ``time.perf_counter``.
+``from_pandas_*`` call alone, in wall and process CPU seconds: the subprocess start and the ~6 s
+import of ``causalnex.structure`` are excluded. Ours is timed in-process the same two ways.
+The two sides run one after the other, so on a shared machine the wall ratio moves with the
+load; the CPU ratio is the steadier one and is the one the targets are asserted on.
 
 1. Paper setting: notears-lasso (w_threshold 0.8, beta 0.01, max_iter 50) on 3 binary variables
    (paper-3var-one-parent), n = 10. Ours: fits/s of one batched ``fit_many`` over all datasets
-   (median over rounds). CausalNex: 1 / median seconds of its per-fit times on the first datasets.
+   (median over rounds). CausalNex: 1 / median per-fit seconds on the first datasets.
    Target: ratio >= 50.
 2. notears-linear (lambda1 0.1, w_threshold 0.3) on ER2 graphs, d = 20, n = 1000, linear-Gaussian
    data (er-linear), against from_pandas_lasso(beta=0.1, w_threshold=0.3) on the same centred
-   data; each side fits every dataset once, one at a time (no batching for ours), and the median
-   seconds per fit are compared, with the mean SHD. Target: >= 5x faster at equal or better SHD.
+   data; each side fits every dataset once, one at a time (no batching for ours); median seconds
+   per fit and mean SHD. Target: >= 5x faster at equal or better SHD.
 
 Under ``--benchmark-disable`` (plain ``make test``) each runs once at a small size and only
-prints; with the benchmark enabled (``make bench``) the targets are asserted. Script mode,
-printing the ratios: ``.venv/bin/python tests/benchmarks/bench_vs_causalnex.py``.
+prints; with the benchmark enabled (``make bench``) the targets are asserted and pytest-benchmark
+records our side. Script mode prints the ratios:
+``.venv/bin/python tests/benchmarks/bench_vs_causalnex.py``.
 """
 from __future__ import annotations
 
@@ -56,93 +59,89 @@ def er_datasets(count: int) -> tuple[list[np.ndarray], np.ndarray]:
     return out, u.true_adjacency()
 
 
-def median_seconds(fn: Callable[[], Any], rounds: int) -> float:
-    """Median wall time of ``rounds`` calls of ``fn``."""
-    times = []
-    for _ in range(rounds):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
+    """Call ``fn``; return its result, wall seconds and process CPU seconds."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def compare_paper(count: int = 200, causalnex_count: int = 50,
-                  timer: Callable[[Callable[[], Any]], float] = lambda fn: median_seconds(fn, 5)) -> dict[str, float]:
-    """Fits per second, ours (one batched fit_many, ``timer`` gives its seconds) and CausalNex's."""
+def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5) -> dict[str, float]:
+    """Fits per second (wall and CPU), ours batched and CausalNex's, in the paper setting."""
     datasets = paper_datasets(count)
     learner = get("notears-lasso", **PAPER)
-    ours = count / timer(lambda: learner.fit_many(datasets))
+    runs = [timed(lambda: learner.fit_many(datasets))[1:] for _ in range(rounds)]
     fits = CausalNexPeer().fit_many(datasets[:causalnex_count], None, "from_pandas_lasso", PAPER)
-    theirs = 1.0 / statistics.median(f["seconds"] for f in fits)
-    return {"ours_fits_per_s": ours, "causalnex_fits_per_s": theirs, "ratio": ours / theirs}
+    out = {}
+    for k, clock in enumerate(("wall", "cpu")):
+        ours = count / statistics.median(r[k] for r in runs)
+        theirs = 1.0 / statistics.median(f["seconds" if clock == "wall" else "cpu_seconds"] for f in fits)
+        out |= {f"ours_fits_per_s_{clock}": ours, f"causalnex_fits_per_s_{clock}": theirs,
+                f"ratio_{clock}": ours / theirs}
+    return out
 
 
 def compare_er(count: int = 3) -> dict[str, float]:
-    """Median seconds per fit and mean SHD, notears-linear against CausalNex lasso, ER2 d=20."""
+    """Median seconds per fit (wall and CPU) and mean SHD, notears-linear against CausalNex lasso."""
     datasets, truth = er_datasets(count)
     learner = get("notears-linear", **LINEAR)
-    seconds, shd = [], []
-    for X in datasets:
-        start = time.perf_counter()
-        model = learner.fit(X)
-        seconds.append(time.perf_counter() - start)
-        shd.append(metrics.evaluate(truth, model.adjacency_, with_sid=False)["shd"])
+    runs = [timed(lambda: learner.fit(X).adjacency_.copy()) for X in datasets]
     fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso",
                                     {"beta": LINEAR["lambda1"], "w_threshold": LINEAR["w_threshold"]})
-    ours_s, theirs_s = statistics.median(seconds), statistics.median(f["seconds"] for f in fits)
-    return {"ours_s_per_fit": ours_s, "causalnex_s_per_fit": theirs_s, "ratio": theirs_s / ours_s,
-            "ours_shd": float(np.mean(shd)),
-            "causalnex_shd": float(np.mean([metrics.evaluate(truth, f["adjacency"], with_sid=False)["shd"]
-                                            for f in fits]))}
+    def mean_shd(graphs: list[np.ndarray]) -> float:
+        return float(np.mean([metrics.evaluate(truth, A, with_sid=False)["shd"] for A in graphs]))
+
+    out = {"ours_shd": mean_shd([r[0] for r in runs]), "causalnex_shd": mean_shd([f["adjacency"] for f in fits])}
+    for k, clock in ((1, "wall"), (2, "cpu")):
+        ours = statistics.median(r[k] for r in runs)
+        theirs = statistics.median(f["seconds" if clock == "wall" else "cpu_seconds"] for f in fits)
+        out |= {f"ours_s_per_fit_{clock}": ours, f"causalnex_s_per_fit_{clock}": theirs,
+                f"ratio_{clock}": theirs / ours}
+    return out
 
 
 def paper_line(r: dict[str, float]) -> str:
-    return (f"paper setting (notears-lasso, d=3, n=10): ours {r['ours_fits_per_s']:.0f} fits/s batched, "
-            f"CausalNex {r['causalnex_fits_per_s']:.1f} fits/s -> ratio {r['ratio']:.1f} (target >= {PAPER_TARGET:g})")
+    """One line of the paper-setting result."""
+    return ("paper setting (notears-lasso, d=3, n=10), fits/s, ours batched vs CausalNex: "
+            + "; ".join(f"{c} {r[f'ours_fits_per_s_{c}']:.0f} vs {r[f'causalnex_fits_per_s_{c}']:.1f} "
+                        f"= {r[f'ratio_{c}']:.1f}x" for c in ("wall", "cpu"))
+            + f" (target >= {PAPER_TARGET:g}x)")
 
 
 def er_line(r: dict[str, float]) -> str:
-    return (f"ER2 d=20 n=1000 (notears-linear vs from_pandas_lasso beta=0.1): ours {r['ours_s_per_fit']:.2f} s/fit "
-            f"SHD {r['ours_shd']:.1f}, CausalNex {r['causalnex_s_per_fit']:.2f} s/fit SHD {r['causalnex_shd']:.1f} "
-            f"-> {r['ratio']:.1f}x faster (target >= {ER_TARGET:g} at equal or better SHD)")
-
-
-def pytest_timer(benchmark: Any, rounds: int) -> Callable[[Callable[[], Any]], float]:
-    """A timer that records its function in pytest-benchmark (median of ``rounds`` when enabled)."""
-    def timer(fn: Callable[[], Any]) -> float:
-        if benchmark.enabled:
-            benchmark.pedantic(fn, rounds=rounds, iterations=1, warmup_rounds=1)
-            return benchmark.stats.stats.median
-        start = time.perf_counter()
-        benchmark.pedantic(fn, rounds=1, iterations=1)
-        return time.perf_counter() - start
-    return timer
+    """One line of the ER2 d=20 result."""
+    return ("ER2 d=20 n=1000, s/fit, notears-linear vs from_pandas_lasso(beta=0.1): "
+            + "; ".join(f"{c} {r[f'ours_s_per_fit_{c}']:.2f} vs {r[f'causalnex_s_per_fit_{c}']:.2f} "
+                        f"= {r[f'ratio_{c}']:.1f}x faster" for c in ("wall", "cpu"))
+            + f"; mean SHD {r['ours_shd']:.1f} vs {r['causalnex_shd']:.1f}"
+            + f" (target >= {ER_TARGET:g}x at equal or better SHD)")
 
 
 @pytest.mark.causalnex
 @needs_venv
 def test_paper_setting_vs_causalnex(benchmark):
     big = benchmark.enabled
-    result = compare_paper(200 if big else 20, 50 if big else 5, pytest_timer(benchmark, 5))
+    result = compare_paper(*((200, 50, 5) if big else (20, 5, 1)))
     benchmark.extra_info.update(result)
     print("\n" + paper_line(result))
+    datasets = paper_datasets(200 if big else 20)
+    benchmark.pedantic(get("notears-lasso", **PAPER).fit_many, args=(datasets,), rounds=5 if big else 1)
     if big:
-        assert result["ratio"] >= PAPER_TARGET
+        assert result["ratio_cpu"] >= PAPER_TARGET
 
 
 @pytest.mark.slow
 @pytest.mark.causalnex
 @needs_venv
 def test_er_linear_vs_causalnex(benchmark):
-    """The ratio uses our own per-fit timing; pytest-benchmark records one more fit of dataset 0."""
     big = benchmark.enabled
     result = compare_er(3 if big else 1)
     benchmark.extra_info.update(result)
     print("\n" + er_line(result))
     datasets, _ = er_datasets(1)
-    benchmark.pedantic(get("notears-linear", **LINEAR).fit, args=(datasets[0],), rounds=1, iterations=1)
+    benchmark.pedantic(get("notears-linear", **LINEAR).fit, args=(datasets[0],), rounds=1)
     if big:
-        assert result["ratio"] >= ER_TARGET and result["ours_shd"] <= result["causalnex_shd"]
+        assert result["ratio_cpu"] >= ER_TARGET and result["ours_shd"] <= result["causalnex_shd"]
 
 
 if __name__ == "__main__":
@@ -153,5 +152,5 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if not CausalNexPeer().available():
         raise SystemExit("CausalNex venv .venv-causalnex missing: run make causalnex-venv")
-    print(paper_line(compare_paper(args.paper_count, args.causalnex_count)))
+    print(paper_line(compare_paper(args.paper_count, args.causalnex_count)), flush=True)
     print(er_line(compare_er(args.er_count)))
