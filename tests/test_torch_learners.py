@@ -24,6 +24,13 @@ FAST = {
     "dagma-linear": {"warm_iter": 3000, "max_iter": 6000, "checkpoint": 500},
     "notears-mlp": {},
 }
+# Just-run settings for tests that check structure, not accuracy.
+TINY = {
+    "golem-ev": {"num_iter": 300},
+    "golem-nv": {"num_iter": 300},
+    "dagma-linear": {"T": 2, "warm_iter": 1000, "max_iter": 1000},
+    "notears-mlp": {"max_iter": 1},
+}
 # SHD bounds with margin over what was measured on ``_er(5, 0.6, 500, seed=5)`` (1 for each);
 # the true graph has 7 edges, so the empty graph scores 7 there.
 SHD_BOUND = {"golem-ev": 2, "golem-nv": 2, "dagma-linear": 2, "notears-mlp": 3}
@@ -68,7 +75,8 @@ def test_recovers_small_er_graph(name, er5):
     assert model.weights_.shape == (5, 5) and model.adjacency_.dtype == np.int8
     assert np.all(np.diag(model.weights_) == 0)
     assert sorted(model.graph_.nodes) == list(X.columns)
-    assert set(model.graph_.edges) == {(X.columns[i], X.columns[j]) for i, j in zip(*np.nonzero(model.adjacency_))}
+    edges = {(X.columns[i], X.columns[j]) for i, j in zip(*np.nonzero(model.adjacency_))}
+    assert set(model.graph_.edges) == edges
     info = model.info_
     assert info.iterations > 0 and info.seconds > 0 and info.converged and 0 <= info.h < 1e-3
 
@@ -76,15 +84,14 @@ def test_recovers_small_er_graph(name, er5):
 @pytest.mark.parametrize("name", list(FAST))
 def test_repeat_fits_are_identical(name):
     X, _ = _er(3, 0.7, 100, seed=1)
-    params = {"num_iter": 500} if name.startswith("golem") else {"max_iter": 3} if name == "notears-mlp" else {}
-    first = _fit(name, X, **params).weights_
-    assert np.array_equal(first, _fit(name, X, **params).weights_)
+    first = _fit(name, X, **TINY[name]).weights_
+    assert np.array_equal(first, _fit(name, X, **TINY[name]).weights_)
 
 
 def test_mlp_seed_changes_the_start():
     X, _ = _er(3, 0.7, 100, seed=1)
-    a = _fit("notears-mlp", X, max_iter=1, seed=1).weights_
-    assert not np.array_equal(a, _fit("notears-mlp", X, max_iter=1, seed=2).weights_)
+    a = _fit("notears-mlp", X, **TINY["notears-mlp"], seed=1).weights_
+    assert not np.array_equal(a, _fit("notears-mlp", X, **TINY["notears-mlp"], seed=2).weights_)
     assert not learners.learner_class("notears-mlp").deterministic
 
 
@@ -93,8 +100,7 @@ def test_forbidden_edges_stay_zero(name):
     X, B = _er(4, 0.8, 300, seed=2)
     cause, effect = map(int, np.argwhere(B)[0])
     forbidden = [(X.columns[cause], X.columns[effect])]
-    params = {"num_iter": 1500} if name.startswith("golem") else {"max_iter": 3} if name == "notears-mlp" else {}
-    model = _fit(name, X, forbidden_edges=forbidden, **params)
+    model = _fit(name, X, forbidden_edges=forbidden, **TINY[name])
     assert model.weights_[cause, effect] == 0 and model.adjacency_[cause, effect] == 0
     assert np.all(np.diag(model.weights_) == 0)
 
@@ -113,14 +119,16 @@ def test_non_convergence_warns_and_returns():
     with pytest.warns(NotConvergedWarning):
         model = learners.get("dagma-linear", lr=0.5, max_restarts=0).fit(X)
     assert not model.info_.converged
-    with pytest.warns(NotConvergedWarning):
-        model = learners.get("golem-ev", num_iter=200, h_tol=1e-12).fit(X)
-    assert not model.info_.converged
+    for name in ("golem-ev", "golem-nv"):  # 200 steps: the score is still falling
+        with pytest.warns(NotConvergedWarning):
+            model = learners.get(name, num_iter=200).fit(X)
+        assert not model.info_.converged
+        assert learners.get(name, num_iter=3000).fit(X).info_.converged
 
 
 @pytest.mark.parametrize("name, params", [
     ("golem-ev", {"lambda1": -1.0}), ("golem-ev", {"num_iter": 0}), ("golem-nv", {"ev_lambda1": -0.1}),
-    ("golem-nv", {"learning_rate": 0.0}), ("dagma-linear", {"T": 0}), ("dagma-linear", {"s": []}),
+    ("golem-nv", {"learning_rate": 0.0}), ("golem-ev", {"tol": 0.0}), ("dagma-linear", {"T": 0}), ("dagma-linear", {"s": []}),
     ("dagma-linear", {"mu_factor": 1.5}), ("dagma-linear", {"beta1": 1.0}),
     ("notears-mlp", {"hidden": 0}), ("notears-mlp", {"seed": -1}), ("notears-mlp", {"rho_max": 1.0}),
     ("notears-mlp", {"w_threshold": -0.1}),

@@ -28,7 +28,7 @@ from typing import ClassVar, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import Edge, FitInfo, Learner
 from .golem import notears_h, one_blas_thread
 
 
@@ -66,15 +66,16 @@ class DagmaLinear(Learner):
     """DAGMA with the least-squares score: a central path of log-det-barrier problems."""
 
     name: ClassVar[str] = "dagma-linear"
-    description: ClassVar[str] = "DAGMA, least squares + L1 with the log-det acyclicity barrier (Bello et al. 2022)"
+    description: ClassVar[str] = "DAGMA, least squares + L1, log-det acyclicity barrier (Bello et al. 2022)"
 
     def __init__(self, *, lambda1: float = 0.03, T: int = 5, mu_init: float = 1.0,
                  mu_factor: float = 0.1, s: float | Sequence[float] = (1.0, 0.9, 0.8, 0.7, 0.6),
                  warm_iter: int = 30000, max_iter: int = 60000, lr: float = 3e-4,
                  beta1: float = 0.99, beta2: float = 0.999, tol: float = 1e-6,
                  checkpoint: int = 1000, max_restarts: int = 10, h_tol: float = 1e-6,
-                 w_threshold: float = 0.3, standardize: bool = False, forbidden_edges=None,
-                 required_edges=None) -> None:
+                 w_threshold: float = 0.3, standardize: bool = False,
+                 forbidden_edges: Sequence[Edge] | None = None,
+                 required_edges: Sequence[Edge] | None = None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         for key, value in (("T", T), ("warm_iter", warm_iter), ("max_iter", max_iter),
@@ -95,7 +96,7 @@ class DagmaLinear(Learner):
                 raise InputError(f"{self.name}: {key} must be in [0, 1), got {value}")
         schedule = [s] if isinstance(s, (int, float)) else list(s)
         if not schedule or not all(isinstance(x, (int, float)) and x > 0 for x in schedule):
-            raise InputError(f"{self.name}: s must be a positive number or a non-empty list of them, got {s!r}")
+            raise InputError(f"{self.name}: s must be a positive number or a list of them, got {s!r}")
         self.lambda1 = lambda1
         self.T = T
         self.mu_init = mu_init

@@ -17,20 +17,25 @@ deterministic: no seed.
 Deviations from the paper's code: numpy with these closed-form gradients instead of TensorFlow
 autograd (a torch version spent 0.5-6 ms a step on our busy 2-core machine against 0.05-0.25 ms
 here); 8000 Adam steps by default instead of 1e5, with the paper's learning rate 1e-3, which on
-ER2 graphs with d=10, n=1000 reaches nearly the same graph in about a second. GOLEM has no hard
-constraint, so ``info_.converged`` says whether the final h(W) is at most ``h_tol`` (default 1e-3:
-with lambda2 = 5, GOLEM-EV settles near h = 1e-4..6e-4 on those graphs, GOLEM-NV near 1e-5,
-and both threshold to DAGs there).
+ER2 graphs with d=10, n=1000 reaches the same graph in a few seconds.
+
+``info_.converged`` needs two things: the score has stopped moving (relative change over the
+last tenth of the steps at most ``tol``, default 1e-4; on those graphs it is 2e-3 after 2000 steps
+and 1e-7..3e-5 after 8000), and the final h(W) is at most ``h_tol``. GOLEM's acyclicity is a soft
+penalty, so h does not go to 0: with lambda2 = 5 GOLEM-EV settles at h = 1e-4..8e-3 there (the
+same after 5e4 steps), GOLEM-NV at 1e-5..2e-4, and both threshold to DAGs; ``h_tol`` defaults
+to 1e-2.
 """
 from __future__ import annotations
 
-from typing import ClassVar
+from contextlib import AbstractContextManager
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 import scipy.linalg as sla
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import Edge, FitInfo, Learner
 
 
 def golem_score(W: np.ndarray, S: np.ndarray, *, equal_variances: bool, lambda1: float,
@@ -54,25 +59,30 @@ def golem_score(W: np.ndarray, S: np.ndarray, *, equal_variances: bool, lambda1:
 
 
 def _adam_golem(S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, *, equal_variances: bool,
-                lambda1: float, lambda2: float, num_iter: int, lr: float) -> np.ndarray:
+                lambda1: float, lambda2: float, num_iter: int, lr: float) -> tuple[np.ndarray, float]:
     """Minimise the GOLEM score from W0 by ``num_iter`` Adam steps (beta 0.9, 0.999; eps 1e-8).
 
-    ``allowed`` masks W: the diagonal and forbidden edges stay 0.
+    ``allowed`` masks W: the diagonal and forbidden edges stay 0. Returns W and the relative
+    change of the score over the last tenth of the steps (how far from stationary it still is).
     """
     mask = allowed.astype(np.float64)
     W = W0 * mask
     m = np.zeros_like(W)
     v = np.zeros_like(W)
+    check = num_iter - max(1, num_iter // 10)
     for t in range(1, num_iter + 1):
-        _, g = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
+        score, g = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
+        if t == check + 1:
+            score_before = score
         g *= mask
         m = 0.9 * m + 0.1 * g
         v = 0.999 * v + 0.001 * g * g
         W = W - lr * (m / (1 - 0.9 ** t)) / (np.sqrt(v / (1 - 0.999 ** t)) + 1e-8)
-    return W
+    score, _ = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
+    return W, abs(score - score_before) / max(abs(score), 1e-12)
 
 
-def one_blas_thread():
+def one_blas_thread() -> AbstractContextManager:
     """A context that holds BLAS to one thread (threadpoolctl), restoring it on exit.
 
     Our matrices are d x d with small d, where threads only cost: on the shared 2-core machine
@@ -93,8 +103,10 @@ class _Golem(Learner):
     """Shared parameters and validation of the two GOLEM variants."""
 
     def __init__(self, *, lambda1: float, lambda2: float = 5.0, num_iter: int = 8000,
-                 learning_rate: float = 1e-3, h_tol: float = 1e-3, w_threshold: float = 0.3,
-                 standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
+                 learning_rate: float = 1e-3, tol: float = 1e-4, h_tol: float = 1e-2,
+                 w_threshold: float = 0.3,
+                 standardize: bool = False, forbidden_edges: Sequence[Edge] | None = None,
+                 required_edges: Sequence[Edge] | None = None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         for key, value in (("lambda1", lambda1), ("lambda2", lambda2)):
@@ -102,19 +114,24 @@ class _Golem(Learner):
                 raise InputError(f"{self.name}: {key} must be >= 0, got {value}")
         if not isinstance(num_iter, int) or isinstance(num_iter, bool) or num_iter < 1:
             raise InputError(f"{self.name}: num_iter must be a positive integer, got {num_iter!r}")
-        for key, value in (("learning_rate", learning_rate), ("h_tol", h_tol)):
+        for key, value in (("learning_rate", learning_rate), ("tol", tol), ("h_tol", h_tol)):
             if not value > 0:
                 raise InputError(f"{self.name}: {key} must be > 0, got {value}")
         self.lambda1 = lambda1
         self.lambda2 = lambda2
         self.num_iter = num_iter
         self.learning_rate = learning_rate
+        self.tol = tol
         self.h_tol = h_tol
 
     def _run(self, S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, equal_variances: bool,
-             lambda1: float) -> np.ndarray:
+             lambda1: float) -> tuple[np.ndarray, float]:
         return _adam_golem(S, allowed, W0, equal_variances=equal_variances, lambda1=lambda1,
                            lambda2=self.lambda2, num_iter=self.num_iter, lr=self.learning_rate)
+
+    def _converged(self, change: float, h: float) -> bool:
+        """The score stopped moving (relative change over the last tenth <= tol) and h <= h_tol."""
+        return change <= self.tol and h <= self.h_tol
 
 
 def _scatter(X: np.ndarray) -> np.ndarray:
@@ -129,7 +146,7 @@ class GolemEV(_Golem):
     name: ClassVar[str] = "golem-ev"
     description: ClassVar[str] = "GOLEM, equal-variance Gaussian likelihood + L1 + soft h(W) (Ng et al. 2020)"
 
-    def __init__(self, *, lambda1: float = 2e-2, **kwargs) -> None:
+    def __init__(self, *, lambda1: float = 2e-2, **kwargs: Any) -> None:
         super().__init__(lambda1=lambda1, **kwargs)
 
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
@@ -138,9 +155,9 @@ class GolemEV(_Golem):
         if not S.any():
             return np.zeros(allowed.shape), FitInfo()
         with one_blas_thread():
-            W = self._run(S, allowed, np.zeros(allowed.shape), True, self.lambda1)
+            W, change = self._run(S, allowed, np.zeros(allowed.shape), True, self.lambda1)
             h = notears_h(W)
-        return W, FitInfo(iterations=self.num_iter, h=h, converged=h <= self.h_tol)
+        return W, FitInfo(iterations=self.num_iter, h=h, converged=self._converged(change, h))
 
 
 class GolemNV(_Golem):
@@ -151,10 +168,10 @@ class GolemNV(_Golem):
     """
 
     name: ClassVar[str] = "golem-nv"
-    description: ClassVar[str] = "GOLEM, non-equal-variance likelihood, initialised by GOLEM-EV (Ng et al. 2020)"
+    description: ClassVar[str] = "GOLEM, non-equal-variance likelihood, started from GOLEM-EV (Ng et al. 2020)"
     rejects_constant: ClassVar[bool] = True  # log R(W)_jj -> -inf for a zero-variance column j
 
-    def __init__(self, *, lambda1: float = 2e-3, ev_lambda1: float = 2e-2, **kwargs) -> None:
+    def __init__(self, *, lambda1: float = 2e-3, ev_lambda1: float = 2e-2, **kwargs: Any) -> None:
         super().__init__(lambda1=lambda1, **kwargs)
         if not ev_lambda1 >= 0:
             raise InputError(f"{self.name}: ev_lambda1 must be >= 0, got {ev_lambda1}")
@@ -164,7 +181,7 @@ class GolemNV(_Golem):
         """Adam on the EV score from W = 0, then on the NV score from the EV solution."""
         S = _scatter(X)
         with one_blas_thread():
-            W_ev = self._run(S, allowed, np.zeros(allowed.shape), True, self.ev_lambda1)
-            W = self._run(S, allowed, W_ev, False, self.lambda1)
+            W_ev, _ = self._run(S, allowed, np.zeros(allowed.shape), True, self.ev_lambda1)
+            W, change = self._run(S, allowed, W_ev, False, self.lambda1)
             h = notears_h(W)
-        return W, FitInfo(iterations=2 * self.num_iter, h=h, converged=h <= self.h_tol)
+        return W, FitInfo(iterations=2 * self.num_iter, h=h, converged=self._converged(change, h))

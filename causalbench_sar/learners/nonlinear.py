@@ -26,14 +26,14 @@ seeds, so ``deterministic`` is False. ``info_.iterations`` counts dual-ascent (a
 """
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Sequence
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.optimize as sopt
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import Edge, FitInfo, Learner
 from .golem import one_blas_thread
 
 
@@ -75,8 +75,9 @@ class NotearsMLP(Learner):
 
     def __init__(self, *, hidden: int = 10, lambda1: float = 0.01, lambda2: float = 0.01,
                  max_iter: int = 100, h_tol: float = 1e-8, rho_max: float = 1e16, seed: int = 0,
-                 w_threshold: float = 0.3, standardize: bool = False, forbidden_edges=None,
-                 required_edges=None) -> None:
+                 w_threshold: float = 0.3, standardize: bool = False,
+                 forbidden_edges: Sequence[Edge] | None = None,
+                 required_edges: Sequence[Edge] | None = None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         for key, value in (("hidden", hidden), ("max_iter", max_iter)):
