@@ -50,12 +50,12 @@ def _inner(W: np.ndarray, C: np.ndarray, mask: np.ndarray, *, mu: float, s: floa
         v = beta2 * v + (1 - beta2) * grad * grad
         W = (W - lr * (m / (1 - beta1 ** t)) / (np.sqrt(v / (1 - beta2 ** t)) + 1e-8)) * mask
         if t % checkpoint == 0 or t == num_iter:
-            sign, logdet = np.linalg.slogdet(s * eye - W * W)
-            if sign <= 0:
+            M = s * eye - W * W
+            if np.any(np.linalg.inv(M) < -1e-16):
                 return W, t, False
             A = eye - W
             objective = (mu * (0.5 * np.sum(A * (C @ A)) + lambda1 * np.abs(W).sum())
-                         - logdet + d * np.log(s))
+                         - np.linalg.slogdet(M)[1] + d * np.log(s))
             if abs(previous - objective) <= tol * abs(objective):
                 return W, t, True
             previous = objective

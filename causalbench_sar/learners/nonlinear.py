@@ -50,7 +50,7 @@ def mlp_objective(theta: np.ndarray, X: np.ndarray, m: int, lambda1: float, lamb
     n, d = X.shape
     pos, neg, b, v, c = _blocks(theta, d, m)
     a = pos - neg
-    H = 1.0 / (1.0 + np.exp(-((X @ a.reshape(d * m, d).T).reshape(n, d, m) + b)))
+    H = 0.5 + 0.5 * np.tanh(0.5 * ((X @ a.reshape(d * m, d).T).reshape(n, d, m) + b))  # sigmoid
     R = np.einsum("njk,jk->nj", H, v) + c - X
     E = sla.expm((a * a).sum(axis=1).T)
     h = np.trace(E) - d
