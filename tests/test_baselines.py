@@ -66,7 +66,8 @@ def test_too_few_rows_give_no_edges(name, X):
 
 
 @pytest.mark.parametrize("name", ["sortnregress", "r2-sortnregress"])
-@pytest.mark.parametrize("universe", ["paper-2var-connected", "paper-3var-one-parent", "paper-3var-two-parents"])
+@pytest.mark.parametrize("universe", ["paper-2var-connected", "paper-3var-one-parent",
+                                      "paper-3var-two-parents"])
 def test_paper_samples_of_every_size_fit(name, universe):
     """Tiny binary samples often have constant or duplicate columns; none may crash."""
     u = universes.get(universe)

@@ -59,6 +59,8 @@ def test_bad_parameters_are_input_errors():
         peer.fit_many([paper_data(5, 0)], COLUMNS, "from_pandas_lasso", {"max_iter": 5})
     with pytest.raises(InputError, match="from_pandas has no parameter 'beta'"):
         peer.fit_many([paper_data(5, 0)], COLUMNS, "from_pandas", {"beta": 0.1})
+    with pytest.raises(InputError, match="threads must be a positive integer"):
+        peer.fit_many([paper_data(5, 0)], COLUMNS, "from_pandas", {}, threads=0)
     with pytest.raises(InputError, match="dataset 0 has shape"):
         peer.fit_many([np.zeros((5, 2))], COLUMNS, "from_pandas", {})
     with pytest.raises(InputError, match="causalnex-lasso: max_iter must be a positive integer"):

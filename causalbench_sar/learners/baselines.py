@@ -81,7 +81,7 @@ class SortnRegress(Learner):
     """
 
     name: ClassVar[str] = "sortnregress"
-    description: ClassVar[str] = "sort by variance, regress on predecessors with BIC lasso (Reisach et al. 2021)"
+    description: ClassVar[str] = "sort by variance, BIC lasso on the predecessors (Reisach et al. 2021)"
     min_rows: ClassVar[int] = 1  # a baseline for the paper's sweeps, which start at n = 1 (no edges)
 
     def __init__(self, *, w_threshold: float = 0.0, standardize: bool = False,
@@ -101,7 +101,7 @@ class R2SortnRegress(SortnRegress):
     """
 
     name: ClassVar[str] = "r2-sortnregress"
-    description: ClassVar[str] = "sort by R^2, regress on predecessors with BIC lasso (Reisach et al. 2023)"
+    description: ClassVar[str] = "sort by R^2, BIC lasso on the predecessors (Reisach et al. 2023)"
 
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
         return _sort_regress(X, allowed, _r2)

@@ -100,18 +100,23 @@ class CausalNexPeer:
 
     def fit_many(self, datasets: Sequence[np.ndarray], columns: Sequence[str] | None = None,
                  method: str = "from_pandas_lasso", params: dict[str, Any] | None = None,
-                 timeout: float | None = None) -> list[dict[str, Any]]:
+                 timeout: float | None = None, threads: int | None = None) -> list[dict[str, Any]]:
         """Fit every dataset (n_k x d_k) with CausalNex ``method``, all in one subprocess.
 
         ``columns`` names the columns of every dataset (they must then all have that width);
         ``None`` names them X0, X1, ... per dataset, so widths may differ. ``params`` are the
         keyword arguments of ``from_pandas_lasso(df, beta, max_iter, h_tol, w_threshold,
-        tabu_edges)`` or ``from_pandas(...)``. Returns, per dataset in order, a dict with
-        ``weights`` (d x d, rows causes, unthresholded), ``adjacency`` (int8, the graph the
-        thresholded CausalNex call returns), ``seconds`` and ``cpu_seconds`` (wall and process CPU
-        time of the CausalNex call alone), ``converged`` and ``h`` (acyclicity of ``weights``).
+        tabu_edges)`` or ``from_pandas(...)``. ``threads`` caps the worker's BLAS threads
+        (OPENBLAS/OMP/MKL_NUM_THREADS; None leaves them as they are).
+
+        Returns, per dataset in order, a dict with ``weights`` (d x d, rows causes,
+        unthresholded), ``adjacency`` (int8, the graph the thresholded CausalNex call returns),
+        ``seconds`` and ``cpu_seconds`` (wall and process CPU time of the CausalNex call alone),
+        ``converged`` and ``h`` (acyclicity of ``weights``).
         """
         checked = _check_params(method, dict(params or {}))
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+            raise InputError(f"causalnex peer: threads must be a positive integer, got {threads!r}")
         arrays = [np.asarray(X, dtype=np.float64) for X in datasets]
         names = []
         for k, X in enumerate(arrays):
@@ -121,7 +126,8 @@ class CausalNexPeer:
                                  f"expected (n, {width or 'd'}) with n, d >= 1")
             if not np.isfinite(X).all():
                 raise InputError(f"causalnex peer: dataset {k} contains NaN or infinite values")
-            names.append([str(c) for c in columns] if columns is not None else [f"X{i}" for i in range(width)])
+            names.append([str(c) for c in columns] if columns is not None
+                         else [f"X{i}" for i in range(width)])
         if not arrays:
             return []
         if not self.available():
@@ -129,6 +135,8 @@ class CausalNexPeer:
                              f"run make causalnex-venv or set {ENV_VAR}")
         request = {"method": method, "columns": names, "params": checked}
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+        if threads is not None:
+            env |= dict.fromkeys(("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"), str(threads))
         with tempfile.TemporaryDirectory(prefix="causalnex-") as tmp:
             folder = Path(tmp)
             np.savez(folder / "data.npz", **{f"x{k}": X for k, X in enumerate(arrays)})

@@ -3,8 +3,10 @@
 CausalNex runs in its worker (``learners/causalnex_peer.py``), which times each
 ``from_pandas_*`` call alone, in wall and process CPU seconds: the subprocess start and the ~6 s
 import of ``causalnex.structure`` are excluded. Ours is timed in-process the same two ways.
-The two sides run one after the other, so on a shared machine the wall ratio moves with the
-load; the CPU ratio is the steadier one and is the one the targets are asserted on.
+Both sides run with one BLAS thread (threadpoolctl here, OPENBLAS/OMP/MKL_NUM_THREADS=1 in the
+worker): the problems are small, and idle BLAS threads spinning on a shared machine inflate CPU
+time. The sides run one after the other, so the wall ratio moves with the machine's load; the
+CPU ratio is the steadier one and is the one the targets are asserted on.
 
 1. Paper setting: notears-lasso (w_threshold 0.8, beta 0.01, max_iter 50) on 3 binary variables
    (paper-3var-one-parent), n = 10. Ours: fits/s of one batched ``fit_many`` over all datasets
@@ -29,6 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from causalbench_sar import data, metrics, universes
 from causalbench_sar.learners import get
@@ -60,10 +63,11 @@ def er_datasets(count: int) -> tuple[list[np.ndarray], np.ndarray]:
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
-    """Call ``fn``; return its result, wall seconds and process CPU seconds."""
-    wall, cpu = time.perf_counter(), time.process_time()
-    out = fn()
-    return out, time.perf_counter() - wall, time.process_time() - cpu
+    """Call ``fn`` with one BLAS thread; return its result, wall seconds and process CPU seconds."""
+    with threadpool_limits(limits=1):
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = fn()
+        return out, time.perf_counter() - wall, time.process_time() - cpu
 
 
 def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5) -> dict[str, float]:
@@ -71,7 +75,7 @@ def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5) 
     datasets = paper_datasets(count)
     learner = get("notears-lasso", **PAPER)
     runs = [timed(lambda: learner.fit_many(datasets))[1:] for _ in range(rounds)]
-    fits = CausalNexPeer().fit_many(datasets[:causalnex_count], None, "from_pandas_lasso", PAPER)
+    fits = CausalNexPeer().fit_many(datasets[:causalnex_count], None, "from_pandas_lasso", PAPER, threads=1)
     out = {}
     for k, clock in enumerate(("wall", "cpu")):
         ours = count / statistics.median(r[k] for r in runs)
@@ -86,12 +90,13 @@ def compare_er(count: int = 3) -> dict[str, float]:
     datasets, truth = er_datasets(count)
     learner = get("notears-linear", **LINEAR)
     runs = [timed(lambda: learner.fit(X).adjacency_.copy()) for X in datasets]
-    fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso",
-                                    {"beta": LINEAR["lambda1"], "w_threshold": LINEAR["w_threshold"]})
+    lasso = {"beta": LINEAR["lambda1"], "w_threshold": LINEAR["w_threshold"]}
+    fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso", lasso, threads=1)
     def mean_shd(graphs: list[np.ndarray]) -> float:
         return float(np.mean([metrics.evaluate(truth, A, with_sid=False)["shd"] for A in graphs]))
 
-    out = {"ours_shd": mean_shd([r[0] for r in runs]), "causalnex_shd": mean_shd([f["adjacency"] for f in fits])}
+    out = {"ours_shd": mean_shd([r[0] for r in runs]),
+           "causalnex_shd": mean_shd([f["adjacency"] for f in fits])}
     for k, clock in ((1, "wall"), (2, "cpu")):
         ours = statistics.median(r[k] for r in runs)
         theirs = statistics.median(f["seconds" if clock == "wall" else "cpu_seconds"] for f in fits)
