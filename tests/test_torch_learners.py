@@ -123,7 +123,7 @@ def test_non_convergence_warns_and_returns():
         with pytest.warns(NotConvergedWarning):
             model = learners.get(name, num_iter=200).fit(X)
         assert not model.info_.converged
-        assert learners.get(name, num_iter=3000).fit(X).info_.converged
+        assert learners.get(name, num_iter=5000).fit(X).info_.converged
 
 
 @pytest.mark.parametrize("name, params", [

@@ -20,8 +20,8 @@ here); 8000 Adam steps by default instead of 1e5, with the paper's learning rate
 ER2 graphs with d=10, n=1000 reaches the same graph in a few seconds.
 
 ``info_.converged`` needs two things: the score has stopped moving (relative change over the
-last tenth of the steps at most ``tol``, default 1e-4; on those graphs it is 2e-3 after 2000 steps
-and 1e-7..3e-5 after 8000), and the final h(W) is at most ``h_tol``. GOLEM's acyclicity is a soft
+last 1000 steps, or the last half of a shorter run, at most ``tol``, default 1e-4; on those graphs
+it is 2e-3 after 2000 steps and 1e-7..3e-5 after 8000), and the final h(W) is at most ``h_tol``. GOLEM's acyclicity is a soft
 penalty, so h does not go to 0: with lambda2 = 5 GOLEM-EV settles at h = 1e-4..8e-3 there (the
 same after 5e4 steps), GOLEM-NV at 1e-5..2e-4, and both threshold to DAGs; ``h_tol`` defaults
 to 1e-2.
@@ -63,13 +63,14 @@ def _adam_golem(S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, *, equal_var
     """Minimise the GOLEM score from W0 by ``num_iter`` Adam steps (beta 0.9, 0.999; eps 1e-8).
 
     ``allowed`` masks W: the diagonal and forbidden edges stay 0. Returns W and the relative
-    change of the score over the last tenth of the steps (how far from stationary it still is).
+    change of the score over the last 1000 steps (the last half of shorter runs), which says how
+    far from stationary it still is.
     """
     mask = allowed.astype(np.float64)
     W = W0 * mask
     m = np.zeros_like(W)
     v = np.zeros_like(W)
-    check = num_iter - max(1, num_iter // 10)
+    check = num_iter - min(1000, max(1, num_iter // 2))
     for t in range(1, num_iter + 1):
         score, g = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
         if t == check + 1:
@@ -130,7 +131,7 @@ class _Golem(Learner):
                            lambda2=self.lambda2, num_iter=self.num_iter, lr=self.learning_rate)
 
     def _converged(self, change: float, h: float) -> bool:
-        """The score stopped moving (relative change over the last tenth <= tol) and h <= h_tol."""
+        """The score stopped moving (relative change over the last 1000 steps <= tol), h <= h_tol."""
         return change <= self.tol and h <= self.h_tol
 
 
