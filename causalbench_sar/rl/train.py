@@ -1,0 +1,590 @@
+"""A2C training of the search-and-rescue agents, with evaluation, early stopping and a run store.
+
+``train`` runs Stable-Baselines3's A2C on CPU on the natively vectorised env
+(``vec_env.SearchAndRescueVecEnv``) with the paper's hyperparameters (``A2C_PAPER``): gamma
+0.995, n_steps 100, ent_coef 0.002, vf_coef 0.5, max_grad_norm 1, learning rate 3e-4 and
+optimiser epsilon 1e-7. The paper says Adam; its code passes the epsilon to SB3's default A2C
+optimiser, RMSprop (alpha 0.99), and so do we. The paper ran 10 envs; we default to 64: an
+update then covers 6,400 timesteps instead of 1,000, which amortises SB3's per-step Python cost
+over the batch (about 2x the timesteps/s of 16 envs here), at the price of fewer updates per
+timestep.
+
+Agents (``AGENTS``) differ only in what the policy knows about movability: ``oracle`` sees the
+belief channel filled with the true mechanism, ``learned`` with a belief from offline discovery
+on n samples, ``online`` with a digital mind refitted from the agent's own interactions every K
+training episodes (``OnlineMind``), and ``none`` has no belief channel (the ``no-belief``
+observation). By default (``show_features=False``) the policy is blind to the objects' feature
+channels (their weights are masked to zero), so every object looks alike except through the
+belief, as in the paper, whose non-causal agent saw one code for every object; the belief is
+then the only carrier of movability, and discovery quality shows in the RL outcome.
+
+Policy: SB3's default combined extractor feeds the flattened 20 x 20 x C grid to two separate
+64-unit layers (actor and critic): ~2 x 3,200 x 64 multiply-adds per timestep, three times over
+(rollout, forward and backward of the update). ``GridExtractor`` feeds it to ONE shared
+``hidden``-unit ReLU layer, followed by one ``hidden``-unit tanh layer each for actor and critic,
+halving the dominant cost. ``ReusedDictRolloutBuffer`` keeps its arrays between rollouts and
+hands the update flat views instead of shuffled copies (A2C takes one gradient step on the whole
+batch, so the order is irrelevant). ``tests/benchmarks/bench_a2c.py`` measures both.
+
+Evaluation: at 0, every ``eval_every`` timesteps and at the end, the policy plays one episode on
+each of ``eval_episodes`` fixed seeds (``EVAL_SEED0 + i``, the same for every agent and run),
+vectorised, sampling its actions as the original's evaluation did (``eval_deterministic`` takes
+the most probable action instead; a deterministic policy often gets stuck pushing a wall). Its
+row in the run store: ``timesteps``, ``mgr`` (share of episodes reaching the goal), ``mtt``
+(mean episode steps / max_steps; a failed episode counts 1), ``mmi``/``mii`` (mean movable /
+immovable interactions), plus the training episodes so far and the share of recent ones that
+reached the goal (``train_mgr``). Training stops early once ``stop_after`` evaluations have
+reached ``mgr >= stop_mgr`` (the paper: 10 times MGR 1; the original tested ``== 10``, we test
+``>=``). Each evaluation first saves the model (``model.zip``, atomically) and then commits its
+row, so a run killed at any moment keeps its curve up to the last evaluation, and running
+``train`` again on the same ``run_dir`` resumes from that checkpoint (with a fresh episode
+stream, so a resumed run's later numbers differ from an uninterrupted one's).
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import A2C
+from stable_baselines3.common.buffers import DictRolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import DictRolloutBufferSamples
+
+from .. import data, runs
+from ..errors import InputError
+from . import mind as mind_
+from .env import FREE, grid_channels
+from .vec_env import EPISODE_KEYS, SARBatch, SearchAndRescueVecEnv
+
+AGENTS = ("oracle", "learned", "online", "none")
+A2C_PAPER: dict[str, float] = {"gamma": 0.995, "n_steps": 100, "ent_coef": 0.002, "vf_coef": 0.5,
+                               "max_grad_norm": 1.0, "learning_rate": 3e-4, "rms_prop_eps": 1e-7}
+"""The paper's A2C hyperparameters (Section IV.D); ``rms_prop_eps`` is its optimiser epsilon."""
+EVAL_SEED0 = 1_000_000
+MODEL, MIND = "model.zip", "mind.npz"
+KIND = "rl"
+
+
+def _int(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class RLSpec:
+    """What an RL run is (compared on resume): world, agent, training and evaluation settings.
+
+    ``timesteps`` is the budget, kept out of the identity so that a finished run can be
+    extended by training again with a larger one.
+    """
+
+    universe: str
+    objects: int = 18
+    agent: str = "oracle"
+    learner: str | None = None
+    learner_params: tuple[tuple[str, Any], ...] = ()
+    discovery_samples: int | None = None
+    envs: int = 64
+    seed: int = 0
+    random_room: bool = False
+    immovable_penalty: float = 0.0
+    grid_size: int = 20
+    max_steps: int = 800
+    observation: str | None = None
+    show_features: bool = False
+    eval_every: int = 50_000
+    eval_episodes: int = 32
+    eval_deterministic: bool = False
+    stop_mgr: float = 1.0
+    stop_after: int = 10
+    online_every: int = 64
+    hidden: int = 64
+
+    def __post_init__(self) -> None:
+        if self.agent not in AGENTS:
+            raise InputError(f"--agent: expected one of {', '.join(AGENTS)}, got {self.agent!r}")
+        needs_learner = self.agent in ("learned", "online")
+        if needs_learner and not self.learner:
+            raise InputError(f"--learner: the {self.agent!r} agent needs a learner")
+        if not needs_learner and (self.learner or self.learner_params):
+            raise InputError(f"--learner: only the learned and online agents use a learner, not {self.agent!r}")
+        if (self.agent == "learned") != (self.discovery_samples is not None):
+            raise InputError("--discovery-samples: expected exactly with --agent learned")
+        if self.discovery_samples is not None:
+            _int("--discovery-samples", self.discovery_samples, 1)
+        for name, low in (("objects", 0), ("envs", 1), ("seed", 0), ("eval_every", 1), ("eval_episodes", 1),
+                          ("stop_after", 0), ("online_every", 1), ("hidden", 1)):
+            _int(f"--{name.replace('_', '-')}", getattr(self, name), low)
+        if not 0 <= self.stop_mgr <= 1:
+            raise InputError(f"--stop-mgr: expected a number in [0, 1], got {self.stop_mgr!r}")
+
+    @property
+    def observation_mode(self) -> str:
+        """The env's observation mode: as given, else ``no-belief`` for ``none`` and ``full`` otherwise."""
+        return self.observation or ("no-belief" if self.agent == "none" else "full")
+
+    def env_options(self) -> dict[str, Any]:
+        """The options of ``SearchAndRescueVecEnv`` for this run."""
+        return {"universe": self.universe, "num_objects": self.objects, "random_room": self.random_room,
+                "immovable_penalty": self.immovable_penalty, "grid_size": self.grid_size,
+                "max_steps": self.max_steps, "observation": self.observation_mode}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as JSON-able data (learner parameters as a dict)."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        out["learner_params"] = dict(self.learner_params)
+        return out
+
+
+@dataclass
+class RLResult:
+    """A finished (or stopped) run: its directory, learning curve, summary (``summarise_curve``)
+    and the manifest's details about the belief (for ``learned``: the discovered graph and scores)."""
+
+    run_dir: Path
+    curve: pd.DataFrame
+    summary: dict[str, Any]
+    details: dict[str, Any]
+
+
+# -- policy pieces: a cheap extractor and a copy-free rollout buffer --------------------------------
+
+class GridExtractor(BaseFeaturesExtractor):
+    """One shared ``hidden``-unit ReLU layer on the whole Dict observation, flattened:
+    ``relu((M * W_grid) grid + W_rest [goal_rel; actions] + b)``, the same as one linear layer on
+    the concatenation but without copying the grid into it. ``M`` is 0 on the grid channels in
+    ``blind`` and 1 elsewhere, so those channels reach neither the output nor the gradient."""
+
+    def __init__(self, observation_space: spaces.Dict, hidden: int = 64, blind: Sequence[int] = ()) -> None:
+        super().__init__(observation_space, hidden)
+        self.rest = [k for k in observation_space.spaces if k != "grid"]
+        shape = observation_space["grid"].shape
+        self.grid = th.nn.Linear(int(np.prod(shape)), hidden)
+        self.other = th.nn.Linear(sum(int(np.prod(observation_space[k].shape)) for k in self.rest), hidden,
+                                  bias=False)
+        mask = th.ones(shape)
+        mask[..., list(blind)] = 0.0
+        self.register_buffer("mask", mask.reshape(1, -1))
+
+    def forward(self, obs: dict[str, th.Tensor]) -> th.Tensor:
+        rest = th.cat([obs[k].flatten(1) for k in self.rest], dim=1)
+        grid = th.nn.functional.linear(obs["grid"].flatten(1), self.grid.weight * self.mask, self.grid.bias)
+        return th.relu(grid + self.other(rest))
+
+
+class ReusedDictRolloutBuffer(DictRolloutBuffer):
+    """SB3's Dict rollout buffer without the per-rollout allocation and the shuffled copies:
+    arrays are kept between rollouts (every slot is rewritten before it is read) and ``get``
+    yields the whole rollout once, as flat zero-copy tensor views in time-major order."""
+
+    def reset(self) -> None:
+        if not hasattr(self, "values"):
+            super().reset()
+            return
+        self.generator_ready = False
+        self.pos, self.full = 0, False
+
+    def add(self, obs: dict[str, np.ndarray], action: np.ndarray, reward: np.ndarray,  # type: ignore[override]
+            episode_start: np.ndarray, value: th.Tensor, log_prob: th.Tensor) -> None:
+        p = self.pos
+        for key, arr in self.observations.items():
+            arr[p] = obs[key]
+        self.actions[p] = action.reshape(self.n_envs, self.action_dim)
+        self.rewards[p] = reward
+        self.episode_starts[p] = episode_start
+        self.values[p] = value.detach().cpu().numpy().reshape(-1)
+        self.log_probs[p] = log_prob.detach().cpu().numpy().reshape(-1)
+        self.pos += 1
+        self.full = self.pos == self.buffer_size
+
+    def get(self, batch_size: int | None = None) -> Iterator[DictRolloutBufferSamples]:  # type: ignore[override]
+        if batch_size is not None:
+            raise ValueError("ReusedDictRolloutBuffer yields the whole rollout (A2C's batch_size=None)")
+        n = self.buffer_size * self.n_envs
+
+        def flat(a: np.ndarray) -> th.Tensor:
+            return th.from_numpy(np.ascontiguousarray(a).reshape(n, *a.shape[2:]))
+
+        yield DictRolloutBufferSamples(
+            observations={k: flat(v) for k, v in self.observations.items()},
+            actions=flat(self.actions.astype(np.float32, copy=False)), old_values=flat(self.values),
+            old_log_prob=flat(self.log_probs), advantages=flat(self.advantages), returns=flat(self.returns))
+
+
+def make_model(spec: RLSpec, venv: SearchAndRescueVecEnv, seed: int) -> Any:
+    """A fresh A2C for ``venv``: the paper's hyperparameters, ``GridExtractor`` + ReLU/tanh heads
+    for Dict observations, SB3's MlpPolicy for the paper modes' integer grid."""
+    hp = dict(A2C_PAPER)
+    kwargs: dict[str, Any] = {"n_steps": int(hp.pop("n_steps")), **hp}
+    if isinstance(venv.observation_space, spaces.Dict):
+        policy = "MultiInputPolicy"
+        blind = [] if spec.show_features else [i for i, c in enumerate(grid_channels(venv.cfg))
+                                               if c.startswith("feature:")]
+        kwargs["policy_kwargs"] = {"features_extractor_class": GridExtractor,
+                                   "features_extractor_kwargs": {"hidden": spec.hidden, "blind": blind},
+                                   "net_arch": {"pi": [spec.hidden], "vf": [spec.hidden]}}
+        kwargs["rollout_buffer_class"] = ReusedDictRolloutBuffer
+    else:
+        policy = "MlpPolicy"
+    return A2C(policy, venv, seed=seed, device="cpu", verbose=0, **kwargs)
+
+
+# -- evaluation --------------------------------------------------------------------------------------
+
+def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bool = False,
+             action_seed: int = EVAL_SEED0) -> dict[str, float]:
+    """Play one episode per seed with the policy, all sub-envs at once, and average its stats:
+    ``mgr`` (goal reached), ``mtt`` (steps / max_steps), ``mmi``, ``mii``.
+
+    The policy samples its actions, as the original's evaluation did (``deterministic=False``),
+    by inverse CDF from a numpy stream seeded with ``action_seed`` (so an evaluation is a
+    function of the policy alone and leaves torch's random state alone); ``deterministic=True``
+    takes the most probable action.
+    """
+    rng = np.random.default_rng(action_seed)
+    obs = batch.reset(seeds)
+    first: dict[str, np.ndarray] = {k: np.zeros(batch.n) for k in EPISODE_KEYS}
+    finished = np.zeros(batch.n, bool)
+    while not finished.all():
+        with th.no_grad():
+            tensor, _ = model.policy.obs_to_tensor(obs)
+            probs = model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()
+        if deterministic:
+            actions = probs.argmax(axis=1)
+        else:
+            actions = np.minimum((probs.cumsum(axis=1) < rng.random((batch.n, 1))).sum(axis=1), probs.shape[1] - 1)
+        obs, _, _, _, ids, _, stats = batch.step(actions)
+        if ids.size:
+            new = ~finished[ids]
+            for k in EPISODE_KEYS:
+                first[k][ids[new]] = stats[k][new]
+            finished[ids] = True
+    return {"mgr": float(first["goal_reached"].mean()),
+            "mtt": float((first["steps"] / batch.cfg.max_steps).mean()),
+            "mmi": float(first["movable_interactions"].mean()),
+            "mii": float(first["immovable_interactions"].mean())}
+
+
+def summarise_curve(curve: pd.DataFrame, target: float = 0.9) -> dict[str, Any]:
+    """The outcome of a run from its curve: the final evaluation's MGR, MTT, MMI, MII, the best
+    MGR, the first evaluated timesteps with ``mgr >= target`` (NaN if never) and the timesteps run."""
+    if curve.empty:
+        return {"final_mgr": math.nan, "final_mtt": math.nan, "final_mmi": math.nan, "final_mii": math.nan,
+                "best_mgr": math.nan, f"timesteps_to_{target:g}": math.nan, "timesteps": 0}
+    last = curve.iloc[-1]
+    hit = curve.loc[curve["mgr"] >= target, "timesteps"]
+    return {"final_mgr": float(last["mgr"]), "final_mtt": float(last["mtt"]), "final_mmi": float(last["mmi"]),
+            "final_mii": float(last["mii"]), "best_mgr": float(curve["mgr"].max()),
+            f"timesteps_to_{target:g}": float(hit.iloc[0]) if len(hit) else math.nan,
+            "timesteps": int(last["timesteps"])}
+
+
+def load_curve(run_dir: str | Path) -> pd.DataFrame:
+    """The learning curve of an RL run directory, one row per evaluation, by timesteps."""
+    rows = runs.load(run_dir)
+    return rows.sort_values("timesteps", kind="stable").reset_index(drop=True)
+
+
+# -- callbacks ---------------------------------------------------------------------------------------
+
+def _blocked(batch: SARBatch, ids: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """For sub-envs ``ids`` whose robot bumped an object that did not move (so nothing changed):
+    whether the cell behind that object was taken (wall, goal or object), leaving it no room."""
+    s, g2 = batch.state, batch.cfg.cells
+    behind = s.robot[ids] + 2 * batch.deltas[actions[ids]]
+    at = ids * g2 + behind
+    return (s.terrain.reshape(-1)[at] != FREE) | (s.occ.reshape(-1)[at] >= 0)
+
+
+class OnlineMind(BaseCallback):
+    """The online agent's digital mind: after every training step it records the sub-envs'
+    interactions (``batch.interaction_rows``: pool row of the object bumped) with whether the
+    object moved; every ``every`` finished training episodes it refits and sends the new
+    belief to the training and evaluation envs.
+
+    A bump that moved nothing is evidence of immovability only when the object had room to
+    move: attempts on an object with a wall, the goal or another object behind it are not
+    recorded (nor those on the last step of an episode, whose world is already reset).
+    """
+
+    def __init__(self, mind: mind_.DigitalMind, every: int, envs: list[Any]) -> None:
+        super().__init__()
+        self.mind, self.every, self.envs = mind, every, envs
+        self.episodes, self.next_fit, self.fits = 0, every, 0
+
+    def _on_step(self) -> bool:
+        batch: SARBatch = self.training_env.batch
+        rows = batch.interaction_rows
+        hit = rows >= 0
+        dones = self.locals["dones"]
+        if hit.any():
+            actions = np.asarray(self.locals["actions"]).reshape(-1)
+            moved = batch.interaction_moved
+            still = np.flatnonzero(hit & ~moved & ~dones)
+            keep = hit & moved
+            keep[still[~_blocked(batch, still, actions)]] = True
+            pool = batch.pool
+            self.mind.record(pool.features[rows[keep]], moved[keep], actions[keep])
+        self.episodes += int(dones.sum())
+        if self.episodes >= self.next_fit:
+            self.refit()
+            self.next_fit = self.episodes + self.every
+        return True
+
+    def refit(self) -> None:
+        belief = self.mind.fit()
+        for env in self.envs:
+            env.set_belief(belief)
+        self.fits += 1
+
+
+class Evaluator(BaseCallback):
+    """Evaluation at 0, every ``eval_every`` timesteps and at the end; each one checkpoints
+    the model (and the online mind), commits a curve row, counts toward early stopping and
+    updates the progress line."""
+
+    def __init__(self, run: "_Run") -> None:
+        super().__init__()
+        self.run = run
+        self.next_eval = 0
+        self.episodes = self.goals = 0
+        self.stopped = False
+
+    def _on_training_start(self) -> None:
+        ts = self.num_timesteps
+        self.next_eval = (ts // self.run.spec.eval_every + 1) * self.run.spec.eval_every
+        if ts not in self.run.evaluated:
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        dones = self.locals["dones"]
+        if dones.any():
+            infos = self.locals["infos"]
+            ended = np.flatnonzero(dones)
+            self.episodes += len(ended)
+            self.goals += sum(infos[i]["goal_reached"] for i in ended)
+        if self.num_timesteps >= self.next_eval:
+            self.next_eval = (self.num_timesteps // self.run.spec.eval_every + 1) * self.run.spec.eval_every
+            self.evaluate()
+        self.run.tick(self.num_timesteps)
+        return not self.stopped
+
+    def _on_training_end(self) -> None:
+        if not self.stopped and self.num_timesteps not in self.run.evaluated:
+            self.evaluate()
+
+    def evaluate(self) -> None:
+        self.stopped = self.run.evaluate(self.model, self.num_timesteps, self.episodes, self.goals)
+        self.goals = 0
+
+
+# -- progress ----------------------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[..., None]]:
+    """A rich progress line (timesteps, fps, latest MGR) on a terminal, else a no-op."""
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        yield lambda *a, **k: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    columns = (TextColumn("timesteps"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TextColumn("{task.fields[fps]:>8.0f} ts/s  MGR {task.fields[mgr]}"))
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        job = bar.add_task("timesteps", total=max(total, 1), completed=done, fps=0.0, mgr="-")
+        yield lambda ts, **fields: bar.update(job, completed=min(ts, total), **fields)
+
+
+# -- a run -------------------------------------------------------------------------------------------
+
+class _Run:
+    """The state of one training invocation: store, envs, beliefs, timing and stopping count."""
+
+    def __init__(self, spec: RLSpec, store: runs.RunStore, eval_env: SearchAndRescueVecEnv,
+                 online: Any, update: Callable[..., None], start_ts: int) -> None:
+        self.spec, self.store, self.eval_env, self.online, self.update = spec, store, eval_env, online, update
+        curve = load_curve(store.dir) if store.done() else pd.DataFrame(columns=["timesteps", "mgr", "seconds", "train_episodes"])
+        self.evaluated = set(curve["timesteps"].astype(int))
+        self.episodes0 = int(curve["train_episodes"].max()) if len(curve) else 0
+        self.last_episodes = 0
+        self.hits = int((curve["mgr"] >= spec.stop_mgr).sum())
+        self.seconds0 = float(curve["seconds"].max()) if len(curve) else 0.0
+        self.start, self.start_ts = time.perf_counter(), start_ts
+        self.last_tick = 0.0
+        self.mgr = "-" if curve.empty else f"{curve['mgr'].iloc[-1]:.2f}"
+        self.seeds = [EVAL_SEED0 + i for i in range(spec.eval_episodes)]
+
+    def fps(self, ts: int) -> float:
+        """Timesteps per second of this invocation so far."""
+        return (ts - self.start_ts) / max(time.perf_counter() - self.start, 1e-9)
+
+    def tick(self, ts: int) -> None:
+        """Refresh the progress line, at most five times a second."""
+        now = time.perf_counter()
+        if now - self.last_tick >= 0.2:
+            self.last_tick = now
+            self.update(ts, fps=self.fps(ts), mgr=self.mgr)
+
+    def evaluate(self, model: Any, ts: int, episodes: int, goals: int) -> bool:
+        """Evaluate, checkpoint, commit the row (with the training episodes so far, and the share
+        of those since the last evaluation that reached the goal); return whether to stop early."""
+        scores = evaluate(model, self.eval_env.batch, self.seeds, deterministic=self.spec.eval_deterministic)
+        checkpoint(model, self.store.dir, self.online.mind if self.online is not None else None)
+        spec = self.spec
+        row: dict[str, Any] = {"cell": f"t{ts:012d}", "universe": spec.universe, "learner": spec.learner,
+                               "learner_params": json.dumps(dict(spec.learner_params), sort_keys=True),
+                               "n": spec.discovery_samples, "seed": spec.seed, "agent": spec.agent,
+                               "objects": spec.objects, "timesteps": int(ts), **scores,
+                               "train_episodes": self.episodes0 + int(episodes),
+                               "train_mgr": goals / max(episodes - self.last_episodes, 1) if ts else math.nan, "fps": self.fps(ts),
+                               "seconds": self.seconds0 + time.perf_counter() - self.start}
+        if self.online is not None:
+            row["mind_rows"] = self.online.mind.n_rows
+            row["mind_fits"] = self.online.fits
+            row["parents"] = ",".join(self.online.mind.parents_)
+        self.store.write([row])
+        self.last_episodes = episodes
+        self.evaluated.add(int(ts))
+        self.hits += scores["mgr"] >= spec.stop_mgr
+        self.mgr = f"{scores['mgr']:.2f}"
+        self.update(ts, fps=self.fps(ts), mgr=self.mgr)
+        return spec.stop_after > 0 and self.hits >= spec.stop_after
+
+
+def checkpoint(model: Any, run_dir: Path, mind: mind_.DigitalMind | None) -> None:
+    """Save the model (and the online mind's record) atomically: write aside, then rename."""
+    tmp = run_dir / "model.tmp.zip"
+    model.save(tmp)
+    os.replace(tmp, run_dir / MODEL)
+    if mind is not None:
+        mind.save(run_dir / MIND)
+
+
+def _seed(root: int, *keys: Any) -> int:
+    """A 32-bit seed (what SB3 and numpy's legacy seeding take) for one purpose of a run."""
+    return int(data.cell_seed(root, *keys).generate_state(1)[0])
+
+
+def build_belief(spec: RLSpec) -> tuple[Any, dict[str, Any]]:
+    """The agent's initial belief and what to record about it in the manifest.
+
+    oracle: the true mechanism; learned: offline discovery from ``discovery_samples`` rows drawn
+    from ``cell_seed(seed, "discovery", n)``, with its graph's scores; online: the Beta(1, 1)
+    prior (0.5 everywhere) until its first refit; none: no belief channel.
+    """
+    if spec.agent == "oracle":
+        return mind_.oracle_belief(spec.universe), {"belief": "true mechanism"}
+    if spec.agent == "learned":
+        found = mind_.learned_belief(spec.universe, spec.learner, spec.discovery_samples,
+                                     data.cell_seed(spec.seed, "discovery", spec.discovery_samples),
+                                     learner_params=dict(spec.learner_params))
+        return found.belief, {"belief": found.belief.describe(), "discovery": {
+            "order": found.order, "adjacency": found.adjacency.tolist(), "scores": found.scores}}
+    return None, {"belief": "prior 0.5" if spec.agent == "online" else "no belief channel"}
+
+
+def train(universe: str, *, run_dir: str | Path, objects: int = 18, agent: str = "oracle",
+          learner: str | None = None, learner_params: Mapping[str, Any] | None = None,
+          discovery_samples: int | None = None, timesteps: int = 200_000, envs: int = 64, seed: int = 0,
+          random_room: bool = False, immovable_penalty: float = 0.0, grid_size: int = 20, max_steps: int = 800,
+          observation: str | None = None, show_features: bool = False,
+          eval_every: int = 50_000, eval_episodes: int = 32, eval_deterministic: bool = False,
+          stop_mgr: float = 1.0, stop_after: int = 10,
+          online_every: int = 64, hidden: int = 64, threads: int = 1, progress: bool | None = None,
+          command: list[str] | None = None) -> RLResult:
+    """Train A2C for one agent in one world into ``run_dir`` (or resume it) and return its curve.
+
+    ``universe``: a spec ``NAME[:k=v,...]``; ``objects`` scattered objects; ``agent`` one of
+    ``AGENTS`` (``learner``/``learner_params`` for learned and online, ``discovery_samples`` for
+    learned); ``timesteps`` the budget; ``envs`` parallel sub-envs; ``seed`` the root of every
+    stream of the run (model, training episodes, discovery data); ``observation`` overrides the
+    agent's observation mode; ``eval_every``/``eval_episodes``/``stop_mgr``/``stop_after`` the
+    evaluation and early-stopping rule; ``online_every`` K episodes between online refits;
+    ``hidden`` the policy width; ``threads`` torch's intra-op threads (1 is fastest here).
+    Bad input is a one-line InputError before anything is written.
+    """
+    _int("--timesteps", timesteps, 0)
+    _int("--threads", threads, 1)
+    spec = RLSpec(universe=universe, objects=objects, agent=agent, learner=learner,
+                  learner_params=tuple(sorted(dict(learner_params or {}).items())),
+                  discovery_samples=discovery_samples, envs=envs, seed=seed, random_room=random_room,
+                  immovable_penalty=immovable_penalty, grid_size=grid_size, max_steps=max_steps,
+                  observation=observation, show_features=show_features, eval_every=eval_every,
+                  eval_episodes=eval_episodes, eval_deterministic=eval_deterministic, stop_mgr=stop_mgr,
+                  stop_after=stop_after,
+                  online_every=online_every, hidden=hidden)
+    if (spec.observation_mode == "full") == (agent == "none"):
+        raise InputError(f"--observation {spec.observation_mode}: the {agent!r} agent needs "
+                         + ("an observation without a belief channel" if agent == "none" else "the full observation"))
+    belief, details = build_belief(spec)
+    venv = SearchAndRescueVecEnv(envs, belief=belief, **spec.env_options())
+    eval_env = SearchAndRescueVecEnv(eval_episodes, belief=belief, **spec.env_options())
+    store = runs.RunStore(run_dir, KIND, spec.to_dict(), command=command,
+                          details={"timesteps": timesteps, "env": _env_details(venv), **details})
+    old_threads = th.get_num_threads()
+    th.set_num_threads(threads)
+    try:
+        return _train(spec, store, venv, eval_env, timesteps, progress)
+    finally:
+        th.set_num_threads(old_threads)
+
+
+def _env_details(venv: SearchAndRescueVecEnv) -> dict[str, Any]:
+    cfg = venv.cfg
+    return {"num_starts": cfg.num_starts, "history": cfg.history, "features": list(cfg.pool.names),
+            "pool_size": len(cfg.pool.movable), "observation": cfg.observation}
+
+
+def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval_env: SearchAndRescueVecEnv,
+           timesteps: int, progress: bool | None) -> RLResult:
+    run_dir = store.dir
+    try:
+        resumed = (run_dir / MODEL).exists() and bool(store.done())
+        if resumed:
+            model = A2C.load(run_dir / MODEL, env=venv, device="cpu")
+            model.set_random_seed(_seed(spec.seed, "resume", model.num_timesteps))
+        else:
+            model = make_model(spec, venv, _seed(spec.seed, "a2c"))
+        online = None
+        if spec.agent == "online":
+            names, levels = venv.cfg.pool.names, venv.cfg.pool.levels
+            mind = mind_.DigitalMind(names, levels, learner=spec.learner, learner_params=dict(spec.learner_params))
+            online = OnlineMind(mind, spec.online_every, [venv, eval_env])
+            if resumed and (run_dir / MIND).exists():
+                mind.restore(run_dir / MIND)
+                online.refit()
+        start = int(model.num_timesteps)
+        with _progress(progress, timesteps, start) as update:
+            run = _Run(spec, store, eval_env, online, update, start)
+            evaluator = Evaluator(run)
+            done = spec.stop_after > 0 and run.hits >= spec.stop_after
+            if not done and timesteps > start:
+                callbacks = [online, evaluator] if online is not None else [evaluator]
+                model.learn(timesteps - start, callback=callbacks, reset_num_timesteps=not resumed)
+            elif start not in run.evaluated:
+                run.evaluate(model, start, 0, 0)
+    except BaseException:
+        store.close()
+        raise
+    curve = load_curve(run_dir)
+    summary = {**summarise_curve(curve), "stopped_early": spec.stop_after > 0 and run.hits >= spec.stop_after,
+               "seconds": float(curve["seconds"].max()), "fps": run.fps(int(model.num_timesteps))}
+    store.finish(timesteps=int(model.num_timesteps), stopped_early=summary["stopped_early"])
+    return RLResult(run_dir, curve, summary, {k: store.manifest.get(k) for k in ("belief", "discovery")})

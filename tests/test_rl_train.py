@@ -1,0 +1,183 @@
+"""A2C training: curve rows and checkpoints, resume, seeds, early stopping, the online mind,
+interruption, bad input; the tie collection and its report."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalbench_sar import runs
+from causalbench_sar.errors import InputError
+from causalbench_sar.rl import tie, train
+
+TINY = dict(universe="paper-2var-connected", objects=6, envs=8, eval_every=1600, eval_episodes=4, max_steps=200)
+CURVE = ["timesteps", "mgr", "mtt", "mmi", "mii"]
+
+
+def test_tiny_run_writes_curve_and_model(tmp_path):
+    r = train.train(**TINY, agent="oracle", timesteps=3000, run_dir=tmp_path / "run", progress=False)
+    c = r.curve
+    assert c["timesteps"].iloc[0] == 0 and c["timesteps"].is_monotonic_increasing
+    assert c["timesteps"].iloc[-1] == 3200           # whole rollouts: 4 of 8 envs x 100 steps
+    assert c["mgr"].between(0, 1).all() and c["mtt"].between(0, 1).all() and (c[["mmi", "mii"]] >= 0).all().all()
+    assert (tmp_path / "run" / train.MODEL).exists()
+    manifest = runs.read_manifest(tmp_path / "run")
+    assert manifest["kind"] == "rl" and manifest["spec"]["agent"] == "oracle"
+    assert manifest["belief"] == "true mechanism"
+    pd.testing.assert_frame_equal(train.load_curve(tmp_path / "run")[CURVE], c[CURVE])
+    assert r.summary["final_mgr"] == c["mgr"].iloc[-1] and r.summary["timesteps"] == 3200
+
+
+def test_same_seed_same_curve_and_resume_keeps_rows(tmp_path):
+    a = train.train(**TINY, agent="none", timesteps=2400, seed=3, run_dir=tmp_path / "a", progress=False)
+    b = train.train(**TINY, agent="none", timesteps=2400, seed=3, run_dir=tmp_path / "b", progress=False)
+    pd.testing.assert_frame_equal(a.curve[CURVE], b.curve[CURVE])
+    longer = train.train(**TINY, agent="none", timesteps=4800, seed=3, run_dir=tmp_path / "a", progress=False)
+    assert longer.curve["timesteps"].iloc[-1] >= 4800
+    pd.testing.assert_frame_equal(longer.curve[CURVE].iloc[:len(a.curve)], a.curve[CURVE])
+    again = train.train(**TINY, agent="none", timesteps=4800, seed=3, run_dir=tmp_path / "a", progress=False)
+    pd.testing.assert_frame_equal(again.curve[CURVE], longer.curve[CURVE])
+    with pytest.raises(InputError, match="different run"):
+        train.train(**TINY, agent="none", timesteps=4800, seed=4, run_dir=tmp_path / "a", progress=False)
+
+
+def test_early_stopping_counts_evaluations(tmp_path):
+    r = train.train(**TINY, agent="oracle", timesteps=50_000, stop_mgr=0.0, stop_after=3,
+                    run_dir=tmp_path / "run", progress=False)
+    assert len(r.curve) == 3 and r.summary["stopped_early"]
+    assert r.curve["timesteps"].iloc[-1] < 50_000
+
+
+def test_interrupted_run_keeps_its_curve(tmp_path, monkeypatch):
+    real, calls = train.evaluate, []
+
+    def flaky(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train, "evaluate", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        train.train(**TINY, agent="oracle", timesteps=8000, run_dir=tmp_path / "run", progress=False)
+    kept = train.load_curve(tmp_path / "run")
+    assert list(kept["timesteps"]) == [0, 1600]
+    monkeypatch.setattr(train, "evaluate", real)
+    r = train.train(**TINY, agent="oracle", timesteps=8000, run_dir=tmp_path / "run", progress=False)
+    pd.testing.assert_frame_equal(r.curve[CURVE].iloc[:2], kept[CURVE])
+    assert r.curve["timesteps"].iloc[-1] >= 8000
+
+
+@pytest.mark.slow
+def test_killed_run_keeps_its_curve(tmp_path):
+    code = ("from causalbench_sar.rl import train; "
+            f"train.train(**{TINY!r}, agent='oracle', timesteps=10**7, run_dir={str(tmp_path / 'run')!r}, "
+            "progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            if (tmp_path / "run" / runs.RESULTS).exists() and len(runs.load(tmp_path / "run")) >= 3:
+                break
+            time.sleep(0.5)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    curve = train.load_curve(tmp_path / "run")
+    assert len(curve) >= 3 and curve["timesteps"].iloc[0] == 0
+    assert (tmp_path / "run" / train.MODEL).exists()
+
+
+def test_online_mind_updates_the_belief(tmp_path):
+    r = train.train(**TINY, agent="online", learner="empty",
+                    learner_params={"required_edges": [["texture", "movability"]]}, online_every=4,
+                    timesteps=8000, run_dir=tmp_path / "run", progress=False)
+    last = r.curve.iloc[-1]
+    assert last["mind_fits"] >= 1 and last["mind_rows"] > 0 and last["parents"] == "texture"
+    with np.load(tmp_path / "run" / train.MIND) as saved:
+        texture, moved = saved["features"][:, 0], saved["moved"]
+    # flip 0: texture is movability; blocked pushes are left out, so every record is exact
+    assert len(moved) == last["mind_rows"] and np.array_equal(moved, texture == 1)
+    assert moved.any() and not moved.all()
+
+
+def test_learned_agent_records_its_discovery(tmp_path):
+    r = train.train(**TINY, agent="learned", learner="empty", discovery_samples=8, timesteps=800,
+                    run_dir=tmp_path / "run", progress=False)
+    found = r.details["discovery"]
+    assert found["order"] == ["texture", "movability"] and found["scores"]["shd"] == 1
+    assert r.details["belief"]["parents"] == [] and len(r.details["belief"]["p_movable"]) == 1
+
+
+@pytest.mark.parametrize("change, match", [
+    (dict(universe="no-such-world"), "unknown universe"),
+    (dict(objects=500), "num_objects"),
+    (dict(universe="paper-scaling"), "movability"),
+    (dict(timesteps=-1), "timesteps"),
+    (dict(agent="psychic"), "agent"),
+    (dict(agent="learned", learner="empty"), "discovery-samples"),
+    (dict(agent="oracle", learner="empty"), "learner"),
+    (dict(agent="online"), "learner"),
+    (dict(agent="learned", learner="no-such-learner", discovery_samples=4), "unknown learner"),
+    (dict(envs=0), "envs"),
+    (dict(observation="paper"), "observation"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, change, match):
+    options = {**TINY, "agent": "oracle", "timesteps": 100, **change}
+    with pytest.raises(InputError, match=match) as err:
+        train.train(**options, run_dir=tmp_path / "run", progress=False)
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_tie_writes_rows_and_a_report(tmp_path):
+    kwargs = dict(run_dir=tmp_path / "tie", samples=[1, 8], seeds=1, timesteps=800, objects=6, envs=4,
+                  eval_every=800, eval_episodes=2, options={"max_steps": 200}, backend="serial",
+                  progress=False)
+    rows = tie.tie("paper-2var-connected", "empty", **kwargs)
+    assert sorted(rows["cell"]) == ["learned-n1-s0", "learned-n8-s0", "none-s0", "oracle-s0"]
+    learned = rows[rows["agent"] == "learned"]
+    assert (learned["shd"] == 1).all() and (rows.loc[rows["agent"] == "oracle", "shd"] == 0).all()
+    assert rows["final_mgr"].between(0, 1).all()
+    html = (tmp_path / "tie" / "report" / "index.html").read_text()
+    for part in ("discovery quality", "Tables I", "episode.png", "outcome-vs-shd.png"):
+        assert part in html or (tmp_path / "tie" / "report" / part).exists()
+    assert (tmp_path / "tie" / "report" / "episode.png").read_bytes()[:4] == b"\x89PNG"
+    again = tie.tie("paper-2var-connected", "empty", **kwargs)        # resumes: nothing to run
+    pd.testing.assert_frame_equal(again, rows)
+    manifest = runs.read_manifest(tmp_path / "tie")
+    assert manifest["history"][-1]["runs_run"] == 0
+    assert json.dumps(manifest["spec"])
+
+
+@pytest.mark.slow
+def test_reproduce_rl_tiny_budget(tmp_path):
+    rows = tie.reproduce_rl(tmp_path / "rep", tables=["III"], timesteps=0, envs=2, eval_episodes=2,
+                            backend="serial", progress=False)
+    assert sorted(rows["cell"]) == ["tableIII-none-o18-s0", "tableIII-oracle-o18-s0"]
+    html = (tmp_path / "rep" / "report" / "index.html").read_text()
+    assert "MGR (paper)" in html and "0.90" in html and "Budget" in html
+
+
+def test_collection_bad_input(tmp_path):
+    with pytest.raises(InputError, match="samples"):
+        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", samples=[0])
+    with pytest.raises(InputError, match="learner"):
+        tie.tie("paper-2var-connected", "nope", run_dir=tmp_path / "t")
+    with pytest.raises(InputError, match="budget"):
+        tie.reproduce_rl(tmp_path / "r", budget="huge")
+    with pytest.raises(InputError, match="option"):
+        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", options={"colour": "red"})
+    with pytest.raises(InputError, match="num_objects"):
+        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", objects=999)
+    with pytest.raises(InputError, match="tables"):
+        tie.reproduce_rl(tmp_path / "r", tables=["IV"])
+    assert not (tmp_path / "t").exists() and not (tmp_path / "r").exists()
