@@ -4,9 +4,10 @@ CausalNex runs in its worker (``learners/causalnex_peer.py``), which times each
 ``from_pandas_*`` call alone, in wall and process CPU seconds: the subprocess start and the ~6 s
 import of ``causalnex.structure`` are excluded. Ours is timed in-process the same two ways.
 Both sides run with one BLAS thread (threadpoolctl here, OPENBLAS/OMP/MKL_NUM_THREADS=1 in the
-worker): the problems are small, and idle BLAS threads spinning on a shared machine inflate CPU
-time. The sides run one after the other, so the wall ratio moves with the machine's load; the
-CPU ratio is the steadier one and is the one the targets are asserted on.
+worker; ``--blas-threads`` in script mode changes it): the problems are small, and BLAS threads
+spinning on a shared machine inflate CPU time (CausalNex's most, measured). The sides run one
+after the other, so the wall ratio moves with the machine's load; the CPU ratio is the steadier
+one and is the one the targets are asserted on.
 
 1. Paper setting: notears-lasso (w_threshold 0.8, beta 0.01, max_iter 50) on 3 binary variables
    (paper-3var-one-parent), n = 10. Ours: fits/s of one batched ``fit_many`` over all datasets
@@ -62,20 +63,22 @@ def er_datasets(count: int) -> tuple[list[np.ndarray], np.ndarray]:
     return out, u.true_adjacency()
 
 
-def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
-    """Call ``fn`` with one BLAS thread; return its result, wall seconds and process CPU seconds."""
-    with threadpool_limits(limits=1):
+def timed(fn: Callable[[], Any], threads: int | None) -> tuple[Any, float, float]:
+    """Call ``fn`` with ``threads`` BLAS threads (None: as set); return result, wall and CPU seconds."""
+    with threadpool_limits(limits=threads):
         wall, cpu = time.perf_counter(), time.process_time()
         out = fn()
         return out, time.perf_counter() - wall, time.process_time() - cpu
 
 
-def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5) -> dict[str, float]:
+def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5,
+                  threads: int | None = 1) -> dict[str, float]:
     """Fits per second (wall and CPU), ours batched and CausalNex's, in the paper setting."""
     datasets = paper_datasets(count)
     learner = get("notears-lasso", **PAPER)
-    runs = [timed(lambda: learner.fit_many(datasets))[1:] for _ in range(rounds)]
-    fits = CausalNexPeer().fit_many(datasets[:causalnex_count], None, "from_pandas_lasso", PAPER, threads=1)
+    runs = [timed(lambda: learner.fit_many(datasets), threads)[1:] for _ in range(rounds)]
+    fits = CausalNexPeer().fit_many(datasets[:causalnex_count], None, "from_pandas_lasso", PAPER,
+                                    threads=threads)
     out = {}
     for k, clock in enumerate(("wall", "cpu")):
         ours = count / statistics.median(r[k] for r in runs)
@@ -85,13 +88,13 @@ def compare_paper(count: int = 200, causalnex_count: int = 50, rounds: int = 5) 
     return out
 
 
-def compare_er(count: int = 3) -> dict[str, float]:
+def compare_er(count: int = 3, threads: int | None = 1) -> dict[str, float]:
     """Median seconds per fit (wall and CPU) and mean SHD, notears-linear against CausalNex lasso."""
     datasets, truth = er_datasets(count)
     learner = get("notears-linear", **LINEAR)
-    runs = [timed(lambda: learner.fit(X).adjacency_.copy()) for X in datasets]
+    runs = [timed(lambda: learner.fit(X).adjacency_.copy(), threads) for X in datasets]
     lasso = {"beta": LINEAR["lambda1"], "w_threshold": LINEAR["w_threshold"]}
-    fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso", lasso, threads=1)
+    fits = CausalNexPeer().fit_many(datasets, None, "from_pandas_lasso", lasso, threads=threads)
     def mean_shd(graphs: list[np.ndarray]) -> float:
         return float(np.mean([metrics.evaluate(truth, A, with_sid=False)["shd"] for A in graphs]))
 
@@ -154,8 +157,11 @@ if __name__ == "__main__":
     parser.add_argument("--paper-count", type=int, default=200, help="datasets in our batch (paper setting)")
     parser.add_argument("--causalnex-count", type=int, default=50, help="of those, fitted by CausalNex")
     parser.add_argument("--er-count", type=int, default=3, help="ER2 d=20 datasets fitted by each")
+    parser.add_argument("--blas-threads", type=int, default=1, help="BLAS threads per side; 0 = as set")
     args = parser.parse_args()
     if not CausalNexPeer().available():
         raise SystemExit("CausalNex venv .venv-causalnex missing: run make causalnex-venv")
-    print(paper_line(compare_paper(args.paper_count, args.causalnex_count)), flush=True)
-    print(er_line(compare_er(args.er_count)))
+    threads = args.blas_threads or None
+    print(f"BLAS threads per side: {threads or 'as set'}")
+    print(paper_line(compare_paper(args.paper_count, args.causalnex_count, threads=threads)), flush=True)
+    print(er_line(compare_er(args.er_count, threads)))
