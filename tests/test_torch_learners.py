@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from causalbench_sar import learners
+from causalbench_sar import learners, metrics
 from causalbench_sar.errors import InputError
 from causalbench_sar.learners import NotConvergedWarning
 from causalbench_sar.learners.golem import golem_score
@@ -46,11 +46,8 @@ def _er(d: int, p: float, n: int, seed: int) -> tuple[pd.DataFrame, np.ndarray]:
     return pd.DataFrame(X, columns=[f"V{i}" for i in range(d)]), B.astype(np.int8)
 
 
-def _shd(true: np.ndarray, est: np.ndarray) -> int:
-    """Missing + extra edges, a reversed edge counted once."""
-    true, est = true.astype(bool), est.astype(bool)
-    extra, missing = est & ~true, true & ~est
-    return int(extra.sum() + missing.sum() - (extra & missing.T).sum())
+def _shd(true: np.ndarray, est: np.ndarray) -> float:
+    return metrics.evaluate(true, est, with_sid=False)["shd"]
 
 
 def _fit(name: str, X, **params):
