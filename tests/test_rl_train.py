@@ -16,6 +16,8 @@ import pytest
 from causalbench_sar import runs
 from causalbench_sar.errors import InputError
 from causalbench_sar.rl import tie, train
+from causalbench_sar.rl.env import grid_channels
+from causalbench_sar.rl.vec_env import SearchAndRescueVecEnv
 
 TINY = dict(universe="paper-2var-connected", objects=6, envs=8, eval_every=1600, eval_episodes=4, max_steps=200)
 CURVE = ["timesteps", "mgr", "mtt", "mmi", "mii"]
@@ -114,6 +116,23 @@ def test_learned_agent_records_its_discovery(tmp_path):
     found = r.details["discovery"]
     assert found["order"] == ["texture", "movability"] and found["scores"]["shd"] == 1
     assert r.details["belief"]["parents"] == [] and len(r.details["belief"]["p_movable"]) == 1
+
+
+@pytest.mark.parametrize("show", [False, True])
+def test_policy_is_blind_to_features_unless_shown(show):
+    spec = train.RLSpec(universe="paper-3var-one-parent", objects=6, agent="oracle", show_features=show)
+    venv = SearchAndRescueVecEnv(4, **spec.env_options())
+    model = train.make_model(spec, venv, 0)
+    obs = venv.reset(seed=0)
+    other = {k: v.copy() for k, v in obs.items()}
+    channels = grid_channels(venv.cfg)
+    feats = [i for i, c in enumerate(channels) if c.startswith("feature:")]
+    assert feats and channels[-1] == "belief"
+    other["grid"][..., feats] = np.random.default_rng(0).random(other["grid"][..., feats].shape)
+    p, q = train.action_probs(model.policy, obs), train.action_probs(model.policy, other)
+    assert np.allclose(p, q) != show
+    tensor, _ = model.policy.obs_to_tensor(obs)
+    assert np.allclose(p, model.policy.get_distribution(tensor).distribution.probs.detach().numpy(), atol=1e-6)
 
 
 @pytest.mark.parametrize("change, match", [

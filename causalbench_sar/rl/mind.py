@@ -132,7 +132,7 @@ class DigitalMind:
     """
 
     def __init__(self, names: Sequence[str], levels: Sequence[int | None], *,
-                 learner: str | learners.Learner = "notears-linear",
+                 learner: str | learners.Learner = "notears-lasso",
                  learner_params: Mapping[str, Any] | None = None, max_rows: int = 5000, bins: int = 4) -> None:
         self.names = tuple(names)
         if TARGET in self.names:

@@ -77,19 +77,21 @@ SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr
 
 @dataclass(frozen=True)
 class RunTask:
-    """One A2C run of a collection: its key (the store's cell), labels, and ``train`` arguments."""
+    """One A2C run of a collection: its key (the store's cell), labels, ``train`` arguments, and
+    the collection's command line (for the run's manifest)."""
 
     key: str
     run_dir: str
     labels: dict[str, Any]
     options: dict[str, Any] = field(default_factory=dict)
+    command: list[str] | None = None
 
 
 def run_task(task: RunTask) -> dict[str, Any]:
     """Train one run (resuming it if its directory holds a checkpoint) and return its summary row:
     the labels, ``summarise_curve`` of its curve, and for a learned agent the discovered graph's
     scores (``shd``, ``shd_skeleton``, ``precision``, ``recall``) and parents."""
-    result = train_.train(run_dir=task.run_dir, progress=False, **task.options)
+    result = train_.train(run_dir=task.run_dir, progress=False, command=task.command, **task.options)
     row: dict[str, Any] = {"cell": task.key, **task.labels, "run": Path(task.run_dir).name,
                            **{k: result.summary[k] for k in SUMMARY_COLUMNS}}
     found = result.details.get("discovery")
@@ -180,6 +182,7 @@ def tie(universe: str, learner: str, *, run_dir: str | Path, samples: Sequence[i
     ``run_dir/report/index.html``.
     """
     samples = _samples(samples)
+    command = list(sys.argv) if command is None else command
     train_._int("--seeds", seeds, 1)
     train_._int("--timesteps", timesteps, 0)
     params = dict(sorted(dict(learner_params or {}).items()))
@@ -196,14 +199,14 @@ def tie(universe: str, learner: str, *, run_dir: str | Path, samples: Sequence[i
             key = f"{agent}-s{k}"
             tasks.append(RunTask(key, str(root / "runs" / key), {"agent": agent, "n": None, "seed": k,
                                                                  "objects": objects, "universe": universe},
-                                 _options(universe, objects, agent, k, timesteps, common)))
+                                 _options(universe, objects, agent, k, timesteps, common), command))
         for n in samples:
             key = f"learned-n{n}-s{k}"
             tasks.append(RunTask(key, str(root / "runs" / key),
                                  {"agent": "learned", "n": n, "seed": k, "objects": objects, "universe": universe,
                                   "learner": learner},
                                  _options(universe, objects, "learned", k, timesteps, common, learner=learner,
-                                          learner_params=params, discovery_samples=n)))
+                                          learner_params=params, discovery_samples=n), command))
     rows = run_collection(root, "tie", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler,
                           progress=progress, command=command)
     if report:
@@ -229,6 +232,7 @@ def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence
     if unknown or not tables:
         raise InputError(f"--tables: expected some of {', '.join(PAPER_TABLES)}, got {list(tables)}")
     plan = BUDGETS[budget]
+    command = list(sys.argv) if command is None else command
     seeds = train_._int("--seeds", plan["seeds"] if seeds is None else seeds, 1)
     per_table = {t: train_._int("--timesteps", plan["timesteps"][t] if timesteps is None else timesteps, 0)
                  for t in tables}
@@ -246,7 +250,7 @@ def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence
                                      {"table": t, "agent": agent, "n": None, "seed": k, "objects": objects,
                                       "universe": paper["universe"]},
                                      _options(paper["universe"], objects, agent, k, per_table[t],
-                                              {**common, "random_room": paper["random_room"]})))
+                                              {**common, "random_room": paper["random_room"]}), command))
     note = budget_note(budget, per_table, seeds)
     rows = run_collection(root, "reproduce-rl", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler,
                           progress=progress, command=command, notes=[note])
@@ -385,9 +389,7 @@ def episode_strip(run_dir: str | Path, out: str | Path, frames: int = 20, seed: 
     shots = [env.render()]
     done = False
     while not done:
-        with train_.th.no_grad():
-            tensor, _ = model.policy.obs_to_tensor(obs)
-            probs = model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()[0]
+        probs = train_.action_probs(model.policy, obs)[0]
         action = min(int((probs.cumsum() < rng.random()).sum()), len(probs) - 1)
         obs, _, term, trunc, _ = env.step(action)
         shots.append(env.render())

@@ -245,6 +245,15 @@ def make_model(spec: RLSpec, venv: SearchAndRescueVecEnv, seed: int) -> Any:
 
 # -- evaluation --------------------------------------------------------------------------------------
 
+def action_probs(policy: Any, obs: Any) -> np.ndarray:
+    """The policy's action probabilities for a batch of observations, ``(n, 4)``: its actor's
+    softmax, computed directly (no distribution object), without gradients."""
+    with th.no_grad():
+        tensor, _ = policy.obs_to_tensor(obs)
+        latent = policy.mlp_extractor.forward_actor(policy.extract_features(tensor))
+        return th.softmax(policy.action_net(latent), dim=1).cpu().numpy()
+
+
 def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bool = False,
              action_seed: int = EVAL_SEED0) -> dict[str, float]:
     """Play one episode per seed with the policy, all sub-envs at once, and average its stats:
@@ -260,9 +269,7 @@ def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bo
     first: dict[str, np.ndarray] = {k: np.zeros(batch.n) for k in EPISODE_KEYS}
     finished = np.zeros(batch.n, bool)
     while not finished.all():
-        with th.no_grad():
-            tensor, _ = model.policy.obs_to_tensor(obs)
-            probs = model.policy.get_distribution(tensor).distribution.probs.cpu().numpy()
+        probs = action_probs(model.policy, obs)
         if deterministic:
             actions = probs.argmax(axis=1)
         else:

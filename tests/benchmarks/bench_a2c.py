@@ -45,11 +45,13 @@ UNIVERSE, OBJECTS, SUBPROC_ENVS = "paper-3var-one-parent", 18, 10
 
 
 class ZeroCostVecEnv(VecEnv):
-    """A VecEnv of given spaces that costs nothing: fixed observation buffers, zero rewards, and
-    every sub-env ending its episode every ``episode`` steps (with a terminal observation)."""
+    """A VecEnv of a real env's spaces that costs nothing: fixed observation buffers, zero rewards,
+    and every sub-env ending its episode every ``episode`` steps (with a terminal observation)."""
 
-    def __init__(self, num_envs: int, observation_space: spaces.Space, episode: int = 800) -> None:
+    def __init__(self, num_envs: int, like: SearchAndRescueVecEnv, episode: int = 800) -> None:
+        observation_space = like.observation_space
         super().__init__(num_envs, observation_space, spaces.Discrete(4))
+        self.cfg = like.cfg
         self.obs = {k: np.zeros((num_envs, *s.shape), s.dtype) for k, s in observation_space.spaces.items()}
         self.terminal = {k: v[0].copy() for k, v in self.obs.items()}
         self.episode, self.t = episode, 0
@@ -97,8 +99,7 @@ def ours(envs: int) -> A2C:
 def zero_cost(envs: int) -> A2C:
     """Our model on a do-nothing VecEnv of the same spaces."""
     s = spec(envs)
-    space = SearchAndRescueVecEnv(1, **s.env_options()).observation_space
-    return train.make_model(s, ZeroCostVecEnv(envs, space), 0)
+    return train.make_model(s, ZeroCostVecEnv(envs, SearchAndRescueVecEnv(1, **s.env_options())), 0)
 
 
 def sb3_default(envs: int) -> A2C:
