@@ -343,6 +343,72 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
     _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)")
 
 
+@app.command()
+def rl(universe: str = typer.Option("paper-2var-connected", "--universe", "-u", help="NAME[:k=v,...] with movability."),
+       objects: int = typer.Option(18, "--objects", help="Scattered objects (the paper: 6, 12, 18)."),
+       agent: str = typer.Option("oracle", "--agent", help="oracle, learned, online or none."),
+       learner: Optional[str] = typer.Option(None, "--learner", "-l", help="Learner for learned/online agents."),
+       discovery_samples: Optional[int] = typer.Option(None, "--discovery-samples", help="n for the learned agent."),
+       timesteps: int = typer.Option(200_000, "--timesteps", help="Training budget."),
+       envs: int = typer.Option(64, "--envs", help="Parallel sub-envs."),
+       seed: int = typer.Option(0, "--seed", help="Root seed."),
+       random_room: bool = typer.Option(False, "--random-room", help="Place the room at random (Table III)."),
+       immovable_penalty: float = typer.Option(0.0, "--immovable-penalty", help="Reward per immovable bump (<= 0)."),
+       eval_every: int = typer.Option(50_000, "--eval-every", help="Timesteps between evaluations."),
+       run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where the model and curve go (resumes)."),
+       ) -> None:
+    """Train A2C (the paper's hyperparameters) in the SAR env for one agent; store its learning curve."""
+    from .rl import train
+
+    name, params = parse_spec(learner) if learner else (None, {})
+    result = train.train(universe, run_dir=_run_dir(run_dir, f"rl-{agent}"), objects=objects, agent=agent,
+                         learner=name, learner_params=params, discovery_samples=discovery_samples,
+                         timesteps=timesteps, envs=envs, seed=seed, random_room=random_room,
+                         immovable_penalty=immovable_penalty, eval_every=eval_every, command=sys.argv)
+    out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.summary.items()))
+    out.print(f"stored in {result.run_dir}")
+
+
+@app.command()
+def tie(universe: str = typer.Option("paper-3var-one-parent", "--universe", "-u", help="NAME[:k=v,...]."),
+        learner: str = typer.Option("notears-lasso:w_threshold=0.8,beta=0.01,max_iter=50", "--learner", "-l",
+                                    help="NAME[:k=v,...]."),
+        samples: str = typer.Option("1,2,4,8,16", "--samples", help="Discovery sample sizes."),
+        seeds: int = typer.Option(3, "--seeds", help="A2C seeds per point."),
+        timesteps: int = typer.Option(500_000, "--timesteps", help="Training budget per run."),
+        objects: int = typer.Option(18, "--objects", help="Scattered objects."),
+        envs: int = typer.Option(64, "--envs", help="Parallel sub-envs per run."),
+        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Runs at once (default: every core)."),
+        backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+        run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
+        ) -> None:
+    """Tie discovery quality to RL outcomes: A2C with beliefs from graphs learned on n samples."""
+    from . import sweep
+    from .rl import tie as tie_
+
+    name, params = parse_spec(learner)
+    where = _run_dir(run_dir, "tie")
+    tie_.tie(universe, name, learner_params=params, run_dir=where, samples=sweep.parse_range(samples),
+             seeds=seeds, timesteps=timesteps, objects=objects, envs=envs, backend=backend, jobs=jobs,
+             scheduler=scheduler, command=sys.argv)
+    out.print(f"report: {where / 'report' / 'index.html'}")
+
+
+@reproduce_app.command("rl")
+def reproduce_rl(budget: str = typer.Option("small", "--budget", help="small or paper."),
+                 run_dir: Path = typer.Option(Path("runs/reproduce-rl"), "--run-dir", help="Where results go (resumes)."),
+                 jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Runs at once (default: every core)."),
+                 backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
+                 scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+                 ) -> None:
+    """Tables I-III: causal (oracle) and non-causal (none) agents at an affordable budget, beside the paper."""
+    from .rl import tie as tie_
+
+    tie_.reproduce_rl(run_dir, budget=budget, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv)
+    out.print(f"report: {run_dir / 'report' / 'index.html'}")
+
+
 def main() -> None:
     """Entry point: run the app, turning usage and input errors into one line and exit code 2."""
     command = typer.main.get_command(app)
