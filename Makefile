@@ -27,6 +27,10 @@ test: setup
 bench: setup
 	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable --benchmark-only --benchmark-autosave
 
+# Gate the newest `make bench` run on tests/benchmarks/baseline.json (ratios to the reference loop).
+bench-check: setup
+	$(BIN)/python tests/benchmarks/check.py
+
 # CausalNex 0.12.2 pins numpy<1.24 and pandas<2, so it lives in its own venv (the reference peer).
 causalnex-venv: $(CNX_STAMP)
 
