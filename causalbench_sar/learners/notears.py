@@ -26,71 +26,44 @@ from scipy.special import expit, logsumexp
 from ..errors import InputError
 from .base import FitInfo, Learner
 
-# Arrays are held batch-last: a problem is a column ([p, K] vectors, [d, d, K] matrices), so that
-# each numpy call works on long contiguous rows. Sums over a problem's entries go through _sum0,
-# which adds in a fixed order: numpy's own reductions change order with the array's shape, and a
-# problem must get the same bits whether it is fitted alone or in a batch (on the paper's tiny
-# binary data, where two columns are often equal, rounding decides which way an edge points).
+# A batch holds one problem per row: [K, p] vectors, [K, d, d] matrices. Every dot product goes
+# through np.vecdot and every matrix product through np.matmul, which compute each row or matrix
+# alike whatever K is, so a problem gets the same bits fitted alone or in a batch (on the paper's
+# tiny binary data, where two columns are often equal, rounding decides which way an edge points).
 
-# An objective maps (x [p, K], cols [K]) to (value [K], gradient [p, K], h [K], grad h [p, K]),
-# where ``cols`` picks each problem's data out of the batch.
+# An objective maps (x [K, p], rows [K]) to (value [K], gradient [K, p], h [K], grad h [K, p]),
+# where ``rows`` picks each problem's data out of the batch.
 Objective = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
 
 _TAYLOR = 1.0 / np.cumprod(np.r_[1.0, np.arange(1.0, 17.0)])  # 1/k!, k = 0..16
 _THETA = 0.8  # 0.8^17/17! < 1e-16: degree-16 Taylor is exact to double precision below this norm
 
 
-def _sum0(a: np.ndarray) -> np.ndarray:
-    """Sum over the first axis by pairwise halving, in an order that does not depend on the shape."""
-    while a.shape[0] > 1:
-        half = a.shape[0] // 2
-        b = a[:half] + a[half:2 * half]
-        if a.shape[0] % 2:
-            b[0] += a[-1]
-        a = b
-    return a[0]
-
-
-def _mm(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Matrix product of batch-last stacks: A [a, b, K] @ B [b, c, K] -> [a, c, K].
-
-    Short inner dimensions by an explicit loop, long ones by numpy's matmul per problem; both do
-    each problem's arithmetic independently of K.
-    """
-    if A.shape[1] <= 4:
-        C = A[:, 0, None, :] * B[None, 0]
-        for j in range(1, A.shape[1]):
-            C += A[:, j, None, :] * B[None, j]
-        return C
-    return np.ascontiguousarray((A.transpose(2, 0, 1) @ B.transpose(2, 0, 1)).transpose(1, 2, 0))
-
-
 def expm_nonneg(A: np.ndarray) -> np.ndarray:
-    """exp(A) for a batch-last stack [d, d, K] of entrywise nonnegative matrices (such as W o W).
+    """exp(A) for a stack [K, d, d] of entrywise nonnegative matrices (such as W o W).
 
     Taylor series of degree 16 (every term is nonnegative, so truncation is the only error,
     below 1e-16 once the max row sum is <= 0.8), evaluated by Paterson-Stockmeyer in A^4,
     after scaling each matrix by 2^-s and squaring it back s times (s per matrix).
     """
-    norm = np.nan_to_num(_sum0(A.transpose(1, 0, 2)).max(axis=0), nan=np.inf, posinf=1e300)
-    s = np.clip(np.ceil(np.log2(np.maximum(norm, 1e-300) / _THETA)), 0, 64).astype(int)
-    A = A * np.ldexp(1.0, -s)
-    powers = [np.eye(A.shape[0])[:, :, None], A, _mm(A, A)]
-    powers.append(_mm(powers[2], A))
-    A4 = _mm(powers[3], A)
+    norm = np.fmin(np.vecdot(A, np.ones(A.shape[-1])).max(axis=-1), 1e300)  # NaN and inf -> 1e300
+    s = np.clip(np.ceil(np.log2(norm / _THETA)), 0, 64).astype(int)
+    A = A * np.ldexp(1.0, -s)[:, None, None]
+    powers = [np.eye(A.shape[-1]), A, A @ A]
+    powers.append(powers[2] @ A)
+    A4 = powers[3] @ A
     E = _TAYLOR[16] * A4
     for j in (3, 2, 1, 0):
-        E = sum(_TAYLOR[4 * j + r] * powers[r] for r in range(4)) + (_mm(A4, E) if j < 3 else E)
+        E = sum(_TAYLOR[4 * j + r] * powers[r] for r in range(4)) + (A4 @ E if j < 3 else E)
     for q in range(1, int(s.max(initial=0)) + 1):
-        E = np.where(s >= q, _mm(E, E), E)
+        E = np.where((s >= q)[:, None, None], E @ E, E)
     return E
 
 
 def acyclicity(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """h(W) = tr(exp(W o W)) - d and its gradient exp(W o W)^T o 2W, for a stack [d, d, K]."""
-    d = W.shape[0]
+    """h(W) = tr(exp(W o W)) - d and its gradient exp(W o W)^T o 2W, for a stack [K, d, d]."""
     E = expm_nonneg(W * W)
-    return _sum0(E[np.arange(d), np.arange(d)]) - d, E.transpose(1, 0, 2) * W * 2
+    return np.trace(E, axis1=1, axis2=2) - W.shape[-1], E.transpose(0, 2, 1) * W * 2
 
 
 def solve_batch(objective: Objective, x0: np.ndarray, lower: np.ndarray, *, max_iter: int, h_tol: float,
@@ -98,87 +71,87 @@ def solve_batch(objective: Objective, x0: np.ndarray, lower: np.ndarray, *, max_
                 max_inner: int = 15000, max_ls: int = 20) -> tuple[np.ndarray, list[FitInfo]]:
     """Run the NOTEARS augmented Lagrangian on a batch of problems in lockstep.
 
-    ``x0`` [p, B] are the starting points (one column per problem), ``lower`` [p] the lower
+    ``x0`` [B, p] are the starting points (one row per problem), ``lower`` [p] the lower
     bounds (0 for W+/W-, -inf for free parameters such as intercepts); there are no upper bounds.
     Every tick evaluates the objective once at each unfinished problem's trial point; each problem
     then moves through its own line search, L-BFGS iteration and outer (rho, alpha) schedule.
     An inner solve stops as scipy's L-BFGS-B does: max |projected gradient| <= pgtol, relative
     decrease <= ftol, max_inner iterations, or max_ls failed line-search steps.
-    Returns the final x [p, B] and one FitInfo per problem.
+    Returns the final x [B, p] and one FitInfo per problem.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _Batch(objective, x0.astype(np.float64), lower[:, None], max_iter, h_tol, rho_max, memory, pgtol,
+        return _Batch(objective, x0.astype(np.float64), lower, max_iter, h_tol, rho_max, memory, pgtol,
                       ftol, max_inner, max_ls).run()
 
 
 class _Batch:
-    """The state of B augmented-Lagrangian runs, one column each; finished columns are dropped."""
+    """The state of B augmented-Lagrangian runs, one row each; finished rows are dropped."""
 
-    _PER_COL = ("cols", "x_est", "h_est", "rho", "alpha", "outer", "x", "f", "g", "h", "S", "Y", "valid",
+    _PER_ROW = ("rows", "x_est", "h_est", "rho", "alpha", "outer", "x", "f", "g", "h", "S", "Y", "valid",
                 "d", "t", "nls", "inner", "trial", "start", "dead")
 
     def __init__(self, objective: Objective, x0: np.ndarray, lower: np.ndarray, max_iter: int, h_tol: float,
                  rho_max: float, memory: int, pgtol: float, ftol: float, max_inner: int, max_ls: int) -> None:
-        p, B = x0.shape
+        B, p = x0.shape
         self.objective, self.lower = objective, lower
         self.max_iter, self.h_tol, self.rho_max = max_iter, h_tol, rho_max
         self.pgtol, self.ftol, self.max_inner, self.max_ls = pgtol, ftol, max_inner, max_ls
-        self.cols = np.arange(B)                      # original index of each live column
+        self.rows = np.arange(B)                      # original index of each live row
         self.x_est, self.h_est = x0.copy(), np.full(B, np.inf)
         self.rho, self.alpha, self.outer = np.ones(B), np.zeros(B), np.zeros(B, dtype=int)
-        self.x, self.f, self.g, self.h = x0.copy(), np.zeros(B), np.zeros((p, B)), np.zeros(B)
-        self.S, self.Y = np.zeros((memory, p, B)), np.zeros((memory, p, B))   # newest pair first
+        self.x, self.f, self.g, self.h = x0.copy(), np.zeros(B), np.zeros((B, p)), np.zeros(B)
+        self.S, self.Y = np.zeros((memory, B, p)), np.zeros((memory, B, p))   # newest pair first
         self.valid = np.zeros((memory, B), dtype=bool)
-        self.d, self.t, self.nls = np.zeros((p, B)), np.zeros(B), np.zeros(B, dtype=int)
+        self.d, self.t, self.nls = np.zeros((B, p)), np.zeros(B), np.zeros(B, dtype=int)
         self.inner = np.zeros(B, dtype=int)
         self.trial, self.start = x0.copy(), np.ones(B, dtype=bool)
         self.dead = np.zeros(B, dtype=bool)          # finished, awaiting compaction
         self.out_x, self.out_info = x0.copy(), [FitInfo() for _ in range(B)]
 
     def run(self) -> tuple[np.ndarray, list[FitInfo]]:
-        while self.cols.size:
+        while self.rows.size:
             self.tick()
         return self.out_x, self.out_info
 
     def tick(self) -> None:
         """One objective evaluation for every live problem, then each problem's next move."""
-        fl, gl, h, gh = self.objective(self.trial, self.cols)
+        fl, gl, h, gh = self.objective(self.trial, self.rows)
         F = fl + (0.5 * self.rho * h + self.alpha) * h
-        G = gl + (self.rho * h + self.alpha) * gh
+        G = gl + (self.rho * h + self.alpha)[:, None] * gh
         step = self.trial - self.x
-        slope = _sum0(self.g * step)
+        slope = np.vecdot(self.g, step)
         ok = ~self.start & (F <= self.f + 1e-4 * slope)
         accept = self.start | ok
         fail = ~accept
         self.remember(ok, step, G - self.g)
         stalled = ok & (self.f - F <= self.ftol * np.maximum(np.maximum(np.abs(self.f), np.abs(F)), 1.0))
         # a failed step backtracks by safeguarded quadratic interpolation
-        quad = np.nan_to_num(self.t * -slope / (2.0 * (F - self.f - slope)), nan=0.0)
-        self.t = np.where(fail, np.clip(quad, 0.1 * self.t, 0.5 * self.t), self.t)
+        quad = self.t * -slope / (2.0 * (F - self.f - slope))
+        self.t = np.where(fail, np.fmax(np.fmin(quad, 0.5 * self.t), 0.1 * self.t), self.t)  # NaN -> t/2
         self.nls = np.where(fail, self.nls + 1, 0)
-        self.x = np.where(accept, self.trial, self.x)
-        self.g = np.where(accept, G, self.g)
+        self.x = np.where(accept[:, None], self.trial, self.x)
+        self.g = np.where(accept[:, None], G, self.g)
         self.f, self.h = np.where(accept, F, self.f), np.where(accept, h, self.h)
         self.inner += ok
-        pg = np.abs(self.x - np.maximum(self.x - self.g, self.lower)).max(axis=0)
+        pg = np.abs(self.x - np.maximum(self.x - self.g, self.lower)).max(axis=1, initial=0.0)
         done = accept & ((pg <= self.pgtol) | stalled | (self.inner >= self.max_inner))
         done |= fail & (self.nls >= self.max_ls)
         self.new_direction(accept & ~done)
-        self.trial = np.where(fail, np.maximum(self.x + self.t * self.d, self.lower), self.trial)
+        self.trial = np.where(fail[:, None], np.maximum(self.x + self.t[:, None] * self.d, self.lower), self.trial)
         self.start[:] = False
         if done.any():
             self.outer_step(done)
 
     def remember(self, ok: np.ndarray, s: np.ndarray, y: np.ndarray) -> None:
         """Push (s, y) onto the L-BFGS memory of the problems in ``ok`` with positive curvature."""
-        push = ok & (_sum0(s * y) > 2.2e-16 * _sum0(y * y))
+        push = ok & (np.vecdot(s, y) > 2.2e-16 * np.vecdot(y, y))
         if push.any():
-            self.S = np.where(push, np.concatenate([s[None], self.S[:-1]]), self.S)
-            self.Y = np.where(push, np.concatenate([y[None], self.Y[:-1]]), self.Y)
+            self.S = np.where(push[:, None], np.concatenate([s[None], self.S[:-1]]), self.S)
+            self.Y = np.where(push[:, None], np.concatenate([y[None], self.Y[:-1]]), self.Y)
             self.valid = np.where(push, np.concatenate([push[None], self.valid[:-1]]), self.valid)
 
-    def new_direction(self, cols: np.ndarray) -> None:
-        """A quasi-Newton step in the free variables, for the problems in ``cols``.
+    def new_direction(self, rows: np.ndarray) -> None:
+        """A quasi-Newton step in the free variables, for the problems in ``rows``.
 
         Variables at their bound with a positive gradient are held; the two-loop recursion runs
         on the memory restricted to the free variables (pairs without positive curvature there
@@ -186,28 +159,26 @@ class _Batch:
         1 / |g|, as L-BFGS-B's first step.
         """
         free = (self.x > self.lower) | (self.g < 0)
-        Yf = self.Y * free
-        sy, yy = _sum0((self.S * Yf).transpose(1, 0, 2)), _sum0((Yf * Yf).transpose(1, 0, 2))
+        S, Yf = self.S, self.Y * free
+        sy, yy = np.vecdot(S, Yf), np.vecdot(Yf, Yf)
         use = self.valid & (sy > 2.2e-16 * yy)
-        rs = np.where(use, 1.0 / np.where(use, sy, 1.0), 0.0)
+        rs = np.where(use, 1.0 / np.where(use, sy, 1.0), 0.0)[:, :, None]
         q = np.where(free, self.g, 0.0)
-        a = np.zeros_like(rs)
-        for k in range(rs.shape[0]):
-            a[k] = rs[k] * _sum0(self.S[k] * q)
+        a = []
+        for k in range(len(S)):
+            a.append(rs[k] * np.vecdot(S[k], q)[:, None])
             q = q - a[k] * Yf[k]
-        newest = np.argmax(use, axis=0)[None]
-        ys, yy = np.take_along_axis(sy, newest, 0)[0], np.take_along_axis(yy, newest, 0)[0]
-        r = np.where(use.any(axis=0), ys / np.where(yy > 0, yy, 1.0), 1.0) * q
-        for k in reversed(range(rs.shape[0])):
-            r = r + (a[k] - rs[k] * _sum0(Yf[k] * r)) * self.S[k]
+        r = np.where(use[0], sy[0] / np.where(use[0], yy[0], 1.0), 1.0)[:, None] * q
+        for k in reversed(range(len(S))):
+            r = r + (a[k] - rs[k] * np.vecdot(Yf[k], r)[:, None]) * S[k]
         d = np.where(free, -r, 0.0)
-        descent = _sum0(d * self.g) < 0
-        d = np.where(descent, d, np.where(free, -self.g, 0.0))
+        descent = np.vecdot(d, self.g) < 0
+        d = np.where(descent[:, None], d, np.where(free, -self.g, 0.0))
         first = ~descent | ~use.any(axis=0)
-        t = np.where(first, 1.0 / np.maximum(np.sqrt(_sum0(d * d)), 1e-300), 1.0)
-        self.d = np.where(cols, d, self.d)
-        self.t = np.where(cols, t, self.t)
-        self.trial = np.where(cols, np.maximum(self.x + t * d, self.lower), self.trial)
+        t = np.where(first, 1.0 / np.maximum(np.sqrt(np.vecdot(d, d)), 1e-300), 1.0)
+        self.d = np.where(rows[:, None], d, self.d)
+        self.t = np.where(rows, t, self.t)
+        self.trial = np.where(rows[:, None], np.maximum(self.x + t[:, None] * d, self.lower), self.trial)
 
     def outer_step(self, done: np.ndarray) -> None:
         """The augmented-Lagrangian update for problems whose subproblem just finished."""
@@ -215,52 +186,53 @@ class _Batch:
         worse = done & (self.h > 0.25 * self.h_est)
         self.rho = np.where(worse, self.rho * 10.0, self.rho)
         take = done & (~worse | (self.rho >= self.rho_max))
-        self.x_est = np.where(take, self.x, self.x_est)
+        self.x_est = np.where(take[:, None], self.x, self.x_est)
         self.h_est = np.where(take, self.h, self.h_est)
         self.alpha = np.where(take, self.alpha + self.rho * self.h, self.alpha)
         self.outer += take
         finished = take & ((self.h_est <= self.h_tol) | (self.rho >= self.rho_max) | (self.outer >= self.max_iter))
         # a new subproblem starts from the last accepted iterate, with an empty memory
         restart = done & ~finished
-        self.trial = np.where(restart, self.x_est, self.trial)
-        self.x = np.where(restart, self.x_est, self.x)
+        self.trial = np.where(restart[:, None], self.x_est, self.trial)
+        self.x = np.where(restart[:, None], self.x_est, self.x)
         self.start |= restart
         self.inner[restart] = 0
         self.valid[:, restart] = False
         for i in np.flatnonzero(finished):
-            self.out_x[:, self.cols[i]] = self.x_est[:, i]
-            self.out_info[self.cols[i]] = FitInfo(iterations=int(self.outer[i]), h=float(self.h_est[i]),
+            self.out_x[self.rows[i]] = self.x_est[i]
+            self.out_info[self.rows[i]] = FitInfo(iterations=int(self.outer[i]), h=float(self.h_est[i]),
                                                   converged=bool(self.h_est[i] <= self.h_tol))
         self.dead |= finished
-        if self.dead.sum() >= max(1, self.cols.size // 8):
-            for name in self._PER_COL:
-                setattr(self, name, getattr(self, name)[..., ~self.dead])
+        if self.dead.sum() >= max(1, self.rows.size // 8):
+            for name in self._PER_ROW:
+                value = getattr(self, name)
+                setattr(self, name, value[:, ~self.dead] if name in ("S", "Y", "valid") else value[~self.dead])
 
 
 # -- W = W+ - W- over the allowed entries ---------------------------------------------------
 
 def _l2_loss(G: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """0.5/n |X - XW|^2 = 0.5 tr((I-W)^T G (I-W)) with G = X^T X / n; gradient -G (I-W)."""
-    d = W.shape[0]
-    R = np.eye(d)[:, :, None] - W
-    GR = _mm(G, R)
-    return 0.5 * _sum0((R * GR).reshape(d * d, -1)), -GR
+    K, d, _ = W.shape
+    R = np.eye(d) - W
+    GR = G @ R
+    return 0.5 * np.vecdot(R.reshape(K, -1), GR.reshape(K, -1)), -GR
 
 
 def _logistic_loss(X: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """1/n sum(log(1 + e^M) - X o M) with M = XW; gradient X^T (sigmoid(M) - X) / n."""
-    n, d, _ = X.shape
-    M = _mm(X, W)
-    value = _sum0((np.logaddexp(0.0, M) - X * M).reshape(n * d, -1)) / n
-    return value, _mm(X.transpose(1, 0, 2), expit(M) - X) / n
+    K, n, _ = X.shape
+    M = X @ W
+    value = (np.logaddexp(0.0, M) - X * M).reshape(K, -1).sum(axis=1) / n
+    return value, X.transpose(0, 2, 1) @ (expit(M) - X) / n
 
 
 def _poisson_loss(X: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """1/n sum(e^M - X o M) with M = XW; gradient X^T (e^M - X) / n."""
-    n, d, _ = X.shape
-    M = _mm(X, W)
+    K, n, _ = X.shape
+    M = X @ W
     S = np.exp(M)
-    return _sum0((S - X * M).reshape(n * d, -1)) / n, _mm(X.transpose(1, 0, 2), S - X) / n
+    return (S - X * M).reshape(K, -1).sum(axis=1) / n, X.transpose(0, 2, 1) @ (S - X) / n
 
 
 _LOSSES = {"l2": _l2_loss, "logistic": _logistic_loss, "poisson": _poisson_loss}
@@ -276,25 +248,26 @@ def fit_edges(X: np.ndarray, allowed: np.ndarray, *, lam: float, loss: str, max_
     B, n, d = X.shape
     free = np.flatnonzero(allowed)
     m = free.size
-    Xt = np.ascontiguousarray(X.transpose(1, 2, 0))                       # [n, d, B]
-    data = _mm(Xt.transpose(1, 0, 2), Xt) / n if loss == "l2" else Xt     # Gram [d, d, B] for l2
+    data = X.transpose(0, 2, 1) @ X / n if loss == "l2" else X       # the Gram matrices for l2
     loss_fn = _LOSSES[loss]
 
-    def objective(x: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, ...]:
-        W = np.zeros((d * d, x.shape[1]))
-        W[free] = x[:m] - x[m:]
-        W = W.reshape(d, d, -1)
-        value, grad = loss_fn(data[..., cols], W)
+    def objective(x: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+        K = x.shape[0]
+        W = np.zeros((K, d * d))
+        W[:, free] = x[:, :m] - x[:, m:]
+        W = W.reshape(K, d, d)
+        value, grad = loss_fn(data[rows], W)
         h, grad_h = acyclicity(W)
-        gW, ghW = grad.reshape(d * d, -1)[free], grad_h.reshape(d * d, -1)[free]
-        return value + lam * _sum0(x), np.concatenate([gW + lam, lam - gW]), h, np.concatenate([ghW, -ghW])
+        gW, ghW = grad.reshape(K, -1)[:, free], grad_h.reshape(K, -1)[:, free]
+        return (value + lam * x.sum(axis=1), np.concatenate([gW + lam, lam - gW], axis=1),
+                h, np.concatenate([ghW, -ghW], axis=1))
 
-    x, infos = solve_batch(objective, np.zeros((2 * m, B)), np.zeros(2 * m),
+    x, infos = solve_batch(objective, np.zeros((B, 2 * m)), np.zeros(2 * m),
                            max_iter=max_iter, h_tol=h_tol, rho_max=rho_max)
     out = []
     for b in range(B):
         W = np.zeros(d * d)
-        W[free] = x[:m, b] - x[m:, b]
+        W[free] = x[b, :m] - x[b, m:]
         out.append((W.reshape(d, d), infos[b]))
     return out
 
@@ -374,3 +347,151 @@ class NotearsLasso(Learner):
     def _solve_many(self, Xs: list[np.ndarray], allowed: np.ndarray) -> list[tuple[np.ndarray, FitInfo]]:
         return fit_edges(np.stack(Xs), allowed, lam=self.beta, loss="l2", max_iter=self.max_iter,
                          h_tol=self.h_tol, rho_max=self.RHO_MAX)
+
+
+# -- mixed data: one loss per column kind ---------------------------------------------------
+
+KINDS = ("binary", "categorical", "continuous")
+
+
+def infer_kind(column: np.ndarray, max_levels: int) -> str:
+    """The kind of a data column: two distinct values -> binary; integers with 3..max_levels
+    distinct values -> categorical; anything else (a constant column too) -> continuous."""
+    levels = np.unique(column)
+    if levels.size == 2:
+        return "binary"
+    if 3 <= levels.size <= max_levels and np.all(levels == np.round(levels)):
+        return "categorical"
+    return "continuous"
+
+
+def _expand(X: np.ndarray, kinds: list[str]) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The design Z [n, D] and each variable's columns in it: a binary column as 0/1 (its larger
+    value is 1), a categorical one as one indicator per level seen, a continuous one as it is."""
+    blocks, groups, at = [], [], 0
+    for j, kind in enumerate(kinds):
+        x = X[:, j]
+        if kind == "binary":
+            block = (x == x.max())[:, None].astype(float)
+        elif kind == "categorical":
+            block = (x[:, None] == np.unique(x)[None, :]).astype(float)
+        else:
+            block = x[:, None]
+        blocks.append(block)
+        groups.append(np.arange(at, at + block.shape[1]))
+        at += block.shape[1]
+    return np.hstack(blocks), groups
+
+
+class NotearsMixed(Learner):
+    """Linear NOTEARS on mixed data, in the manner of CausalNex's ``dist_type_schema``.
+
+    Each variable is predicted from the others' expanded columns, M = Z W + b (b: intercepts,
+    not penalised): Gaussian loss 0.5/n |z - m|^2 for a continuous variable, logistic loss for a
+    binary one, softmax cross-entropy over its indicator columns for a categorical one; plus
+    lambda1 |W|_1. The acyclicity constraint acts on the variables: h = tr(exp(A)) - d with
+    A[u, v] the sum of W^2 over the block u -> v, so that no cycle can pass through a category.
+    ``kinds`` maps column names to "binary" / "categorical" / "continuous"; columns it leaves out
+    are inferred by ``infer_kind`` (two values: binary; 3..max_levels integer values:
+    categorical; otherwise continuous). weights_[u, v] is the signed weight where both are
+    single columns, else the block's Frobenius norm.
+    """
+
+    name = "notears-mixed"
+    description = "NOTEARS with a loss per variable kind: Gaussian, logistic, softmax"
+
+    def __init__(self, *, lambda1: float = 0.1, kinds: dict[str, str] | None = None, max_levels: int = 10,
+                 max_iter: int = 100, h_tol: float = 1e-8, rho_max: float = 1e16, w_threshold: float = 0.3,
+                 **common: Any) -> None:
+        super().__init__(w_threshold=w_threshold, **common)
+        self.lambda1, self.kinds, self.max_levels = lambda1, kinds, max_levels
+        self.max_iter, self.h_tol, self.rho_max = max_iter, h_tol, rho_max
+        _check_weight(self.name, "lambda1", lambda1)
+        _check_schedule(self.name, max_iter, h_tol)
+        if not isinstance(rho_max, (int, float)) or not rho_max > 1:
+            raise InputError(f"{self.name}: rho_max must be a number > 1, got {rho_max!r}")
+        if isinstance(max_levels, bool) or not isinstance(max_levels, int) or max_levels < 3:
+            raise InputError(f"{self.name}: max_levels must be an integer >= 3, got {max_levels!r}")
+        if kinds is not None and not isinstance(kinds, dict):
+            raise InputError(f"{self.name}: kinds must be a dict column -> kind, got {type(kinds).__name__}")
+        for column, kind in (kinds or {}).items():
+            if kind not in KINDS:
+                raise InputError(f"{self.name}: kinds[{column!r}] must be one of {', '.join(KINDS)}, got {kind!r}")
+
+    def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
+        arr, columns = super()._prepare(X)
+        unknown = sorted(set(self.kinds or {}) - set(columns))
+        if unknown:
+            raise InputError(f"{self.name}: kinds names {unknown[0]!r}, not a column of {columns}")
+        self._declared = [(self.kinds or {}).get(c) for c in columns]
+        return arr, columns
+
+    def _column_kinds(self, X: np.ndarray) -> list[str]:
+        declared = getattr(self, "_declared", [None] * X.shape[1])
+        kinds = []
+        for j, kind in enumerate(declared):
+            kind = kind or infer_kind(X[:, j], self.max_levels)
+            values = np.unique(X[:, j])
+            if kind == "binary" and values.size > 2:
+                raise InputError(f"{self.name}: column {j} is declared binary but has {values.size} values")
+            if kind == "categorical" and not np.all(values == np.round(values)):
+                raise InputError(f"{self.name}: column {j} is declared categorical but has non-integer values")
+            kinds.append(kind)
+        return kinds
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        kinds = self._column_kinds(X)
+        Z, groups = _expand(X, kinds)
+        n, D = Z.shape
+        d = X.shape[1]
+        S = np.zeros((D, d))
+        for j, g in enumerate(groups):
+            S[g, j] = 1.0
+        free = np.flatnonzero(S @ allowed @ S.T > 0)
+        m = free.size
+        lam = self.lambda1
+
+        def loss(W: np.ndarray, b: np.ndarray) -> tuple[float, np.ndarray]:
+            """The summed per-variable losses and their gradient with respect to M = ZW + b."""
+            M = Z @ W + b
+            value, R = 0.0, np.empty_like(M)
+            for kind, g in zip(kinds, groups):
+                z, mg = Z[:, g], M[:, g]
+                if kind == "continuous":
+                    value += 0.5 * np.sum((mg - z) ** 2) / n
+                    R[:, g] = (mg - z) / n
+                elif kind == "binary":
+                    value += np.sum(np.logaddexp(0.0, mg) - z * mg) / n
+                    R[:, g] = (expit(mg) - z) / n
+                else:
+                    lse = logsumexp(mg, axis=1, keepdims=True)
+                    value += np.sum(lse[:, 0] - np.sum(z * mg, axis=1)) / n
+                    R[:, g] = (np.exp(mg - lse) - z) / n
+            return value, R
+
+        def one(x: np.ndarray) -> tuple[float, np.ndarray, float, np.ndarray]:
+            W = np.zeros(D * D)
+            W[free] = x[:m] - x[m:2 * m]
+            W = W.reshape(D, D)
+            value, R = loss(W, x[2 * m:])
+            gW = (Z.T @ R).ravel()[free]
+            E = expm_nonneg((S.T @ (W * W) @ S)[None])[0]
+            ghW = (2 * W * (S @ E.T @ S.T)).ravel()[free]
+            grad = np.concatenate([gW + lam, lam - gW, R.sum(axis=0)])
+            return value + lam * x[:2 * m].sum(), grad, np.trace(E) - d, np.concatenate([ghW, -ghW, np.zeros(D)])
+
+        def objective(x: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+            return tuple(np.array(v) for v in zip(*(one(row) for row in x)))
+
+        lower = np.r_[np.zeros(2 * m), np.full(D, -np.inf)]
+        (x,), (info,) = solve_batch(objective, np.zeros((1, 2 * m + D)), lower, max_iter=self.max_iter,
+                                    h_tol=self.h_tol, rho_max=self.rho_max)
+        W = np.zeros(D * D)
+        W[free] = x[:m] - x[m:2 * m]
+        W = W.reshape(D, D)
+        out = np.sqrt(S.T @ (W * W) @ S)
+        for u, gu in enumerate(groups):
+            for v, gv in enumerate(groups):
+                if gu.size == gv.size == 1:
+                    out[u, v] = W[gu[0], gv[0]]
+        return out, info
