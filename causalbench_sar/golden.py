@@ -91,7 +91,7 @@ def compare(golden: pd.DataFrame, current: pd.DataFrame, tol: float = TOLERANCE)
                 continue
             elif math.isnan(g) != math.isnan(c):
                 change = "NaN"
-            elif abs(c - g) > tol:
+            elif abs(c - g) > tol + 1e-9:  # the CSV keeps 6 decimals
                 change = f"{c - g:+.3f}"
             else:
                 continue
