@@ -31,6 +31,8 @@ app.add_typer(universes_app, name="universes")
 runs_app = typer.Typer(no_args_is_help=True, help="Stored runs.")
 app.add_typer(learners_app, name="learners")
 app.add_typer(runs_app, name="runs")
+golden_app = typer.Typer(no_args_is_help=True, help="Golden summary curves (result-quality regression).")
+app.add_typer(golden_app, name="golden")
 reproduce_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, with the paper's settings.")
 app.add_typer(reproduce_app, name="reproduce")
 out = Console()
@@ -407,6 +409,28 @@ def reproduce_rl(budget: str = typer.Option("small", "--budget", help="small or 
 
     tie_.reproduce_rl(run_dir, budget=budget, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv)
     out.print(f"report: {run_dir / 'report' / 'index.html'}")
+
+
+@golden_app.command("update")
+def golden_update(csv: Optional[Path] = typer.Option(None, "--csv", help="Default: tests/golden/curves.csv."),
+                  diff: Optional[Path] = typer.Option(None, "--diff", help="Where the review diff goes."),
+                  ) -> None:
+    """Recompute the golden curves on purpose and write a diff to review before committing."""
+    from . import golden
+
+    path, diff_path, moved = golden.update(csv or golden.GOLDEN_CSV, diff)
+    out.print(f"golden curves: {path}; diff to review: {diff_path}; {len(moved)} points moved beyond tolerance")
+
+
+@app.command()
+def peers(out_dir: Path = typer.Option(Path("reports/peers"), "--out", help="Report folder."),
+          setting: list[str] = typer.Option(["paper", "er20"], "--setting", help="paper and/or er20; repeatable."),
+          seed: int = typer.Option(0, "--seed", help="Root seed."),
+          ) -> None:
+    """Our learners, CausalNex, the NOTEARS reference and sortnregress on the same data: time and SHD."""
+    from . import peers as peers_
+
+    out.print(f"report: {peers_.write(out_dir, settings=setting, seed=seed)}")
 
 
 def main() -> None:
