@@ -19,6 +19,7 @@ from typing import Any, ClassVar, Sequence
 import networkx as nx
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from ..errors import InputError
 
@@ -37,6 +38,16 @@ class FitInfo:
     def as_dict(self) -> dict[str, Any]:
         """The fields as a plain dict, for result rows."""
         return asdict(self)
+
+
+def one_blas_thread() -> threadpool_limits:
+    """A context that holds BLAS to one thread, restoring it on exit; every solve runs in it.
+
+    Our matrices are d x d with small d, where BLAS threads only cost: on the shared 2-core
+    machine under load, scipy's expm of a 3 x 3 matrix took 0.4-1.8 ms with two OpenBLAS threads
+    and 17-56 us with one, and batched notears-lasso in the paper setting ran 3x faster.
+    """
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 class NotConvergedWarning(UserWarning):
@@ -183,7 +194,8 @@ class Learner:
         """Learn a graph from X (rows samples, columns variables) and return self."""
         arr, columns = self._prepare(X)
         start = time.perf_counter()
-        W, info = self._solve(arr, self._allowed(columns))
+        with one_blas_thread():
+            W, info = self._solve(arr, self._allowed(columns))
         info.seconds = time.perf_counter() - start
         fitted = self._finish(W, info, columns)
         self.__dict__.update(fitted.__dict__)
@@ -202,7 +214,8 @@ class Learner:
         if len(shapes) > 1:
             raise InputError(f"{self.name}.fit_many: datasets differ in shape: {sorted(shapes)}")
         start = time.perf_counter()
-        results = self._solve_many([p[0] for p in prepared], self._allowed(columns))
+        with one_blas_thread():
+            results = self._solve_many([p[0] for p in prepared], self._allowed(columns))
         per_fit = (time.perf_counter() - start) / len(Xs)
         out = []
         for (W, info), (_, cols) in zip(results, prepared):

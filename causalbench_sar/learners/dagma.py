@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import Edge, FitInfo, Learner
-from .golem import notears_h, one_blas_thread
+from .golem import notears_h
 
 
 def _inner(W: np.ndarray, C: np.ndarray, mask: np.ndarray, *, mu: float, s: float, lambda1: float,
@@ -119,8 +119,7 @@ class DagmaLinear(Learner):
         mask = allowed.astype(np.float64)
         schedule = [self.s] if isinstance(self.s, (int, float)) else list(self.s)
         schedule += [schedule[-1]] * (self.T - len(schedule))
-        with one_blas_thread():
-            W, steps, in_domain = self._path(C, mask, schedule)
+        W, steps, in_domain = self._path(C, mask, schedule)
         h = notears_h(W)
         return W, FitInfo(iterations=steps, h=h, converged=in_domain and h <= self.h_tol)
 

@@ -28,7 +28,6 @@ to 1e-2.
 """
 from __future__ import annotations
 
-from contextlib import AbstractContextManager
 from typing import Any, ClassVar, Sequence
 
 import numpy as np
@@ -81,18 +80,6 @@ def _adam_golem(S: np.ndarray, allowed: np.ndarray, W0: np.ndarray, *, equal_var
         W = W - lr * (m / (1 - 0.9 ** t)) / (np.sqrt(v / (1 - 0.999 ** t)) + 1e-8)
     score, _ = golem_score(W, S, equal_variances=equal_variances, lambda1=lambda1, lambda2=lambda2)
     return W, abs(score - score_before) / max(abs(score), 1e-12)
-
-
-def one_blas_thread() -> AbstractContextManager:
-    """A context that holds BLAS to one thread (threadpoolctl), restoring it on exit.
-
-    Our matrices are d x d with small d, where threads only cost: on the shared 2-core machine
-    under load, scipy's expm of a 3 x 3 matrix took 0.4-1.8 ms with two OpenBLAS threads and
-    17-56 us with one. Every learner here runs its solve inside this context.
-    """
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 def notears_h(W: np.ndarray) -> float:
@@ -155,9 +142,8 @@ class GolemEV(_Golem):
         S = _scatter(X)
         if not S.any():
             return np.zeros(allowed.shape), FitInfo()
-        with one_blas_thread():
-            W, change = self._run(S, allowed, np.zeros(allowed.shape), True, self.lambda1)
-            h = notears_h(W)
+        W, change = self._run(S, allowed, np.zeros(allowed.shape), True, self.lambda1)
+        h = notears_h(W)
         return W, FitInfo(iterations=self.num_iter, h=h, converged=self._converged(change, h))
 
 
@@ -181,8 +167,7 @@ class GolemNV(_Golem):
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
         """Adam on the EV score from W = 0, then on the NV score from the EV solution."""
         S = _scatter(X)
-        with one_blas_thread():
-            W_ev, _ = self._run(S, allowed, np.zeros(allowed.shape), True, self.ev_lambda1)
-            W, change = self._run(S, allowed, W_ev, False, self.lambda1)
-            h = notears_h(W)
+        W_ev, _ = self._run(S, allowed, np.zeros(allowed.shape), True, self.ev_lambda1)
+        W, change = self._run(S, allowed, W_ev, False, self.lambda1)
+        h = notears_h(W)
         return W, FitInfo(iterations=2 * self.num_iter, h=h, converged=self._converged(change, h))

@@ -34,7 +34,6 @@ import scipy.optimize as sopt
 
 from ..errors import InputError
 from .base import Edge, FitInfo, Learner
-from .golem import one_blas_thread
 
 
 def _blocks(theta: np.ndarray, d: int, m: int) -> tuple[np.ndarray, ...]:
@@ -117,19 +116,18 @@ class NotearsMLP(Learner):
             return float(np.trace(sla.expm(((pos - neg) ** 2).sum(axis=1).T)) - d)
 
         rho, alpha, h, outer = 1.0, 0.0, np.inf, 0
-        with one_blas_thread():
-            for outer in range(1, self.max_iter + 1):
-                while True:
-                    theta = sopt.minimize(mlp_objective, theta, args=args + (rho, alpha), jac=True,
-                                          method="L-BFGS-B", bounds=bounds).x
-                    h_new = h_at(theta)
-                    if h_new <= 0.25 * h or rho >= self.rho_max:
-                        break
-                    rho *= 10
-                h = h_new
-                alpha += rho * h
-                if h <= self.h_tol or rho >= self.rho_max:
+        for outer in range(1, self.max_iter + 1):
+            while True:
+                theta = sopt.minimize(mlp_objective, theta, args=args + (rho, alpha), jac=True,
+                                      method="L-BFGS-B", bounds=bounds).x
+                h_new = h_at(theta)
+                if h_new <= 0.25 * h or rho >= self.rho_max:
                     break
+                rho *= 10
+            h = h_new
+            alpha += rho * h
+            if h <= self.h_tol or rho >= self.rho_max:
+                break
         pos, neg, *_ = _blocks(theta, d, m)
         W = np.sqrt(((pos - neg) ** 2).sum(axis=1).T)
         return W, FitInfo(iterations=outer, h=h, converged=h <= self.h_tol)
