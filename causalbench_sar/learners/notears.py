@@ -12,13 +12,13 @@ or max_iter accepted steps.
 * ``notears-mixed``: a loss per column kind (Gaussian, logistic, softmax), with intercepts.
 
 The inner solver is our own projected L-BFGS (two-loop recursion on the free variables, projected
-backtracking line search, scipy's L-BFGS-B stopping rules), vectorised over a batch of problems
-that each run their own schedule; a fit of one dataset is the batch of one, so ``fit`` and
-``fit_many`` run the same arithmetic.
+backtracking line search, scipy's L-BFGS-B stopping rules; its memory is kept across subproblems
+while rho is unchanged), vectorised over a batch of problems that each run their own schedule;
+a fit of one dataset is the batch of one, so ``fit`` and ``fit_many`` give the same bits.
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 from scipy.special import expit, logsumexp
@@ -67,7 +67,7 @@ def acyclicity(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def solve_batch(objective: Objective, x0: np.ndarray, lower: np.ndarray, *, max_iter: int, h_tol: float,
-                rho_max: float, memory: int = 10, pgtol: float = 1e-5, ftol: float = 2.220446049250313e-9,
+                rho_max: float, memory: int = 7, pgtol: float = 1e-5, ftol: float = 2.220446049250313e-9,
                 max_inner: int = 15000, max_ls: int = 20) -> tuple[np.ndarray, list[FitInfo]]:
     """Run the NOTEARS augmented Lagrangian on a batch of problems in lockstep.
 
@@ -191,13 +191,13 @@ class _Batch:
         self.alpha = np.where(take, self.alpha + self.rho * self.h, self.alpha)
         self.outer += take
         finished = take & ((self.h_est <= self.h_tol) | (self.rho >= self.rho_max) | (self.outer >= self.max_iter))
-        # a new subproblem starts from the last accepted iterate, with an empty memory
+        # a new subproblem starts from the last accepted iterate; its memory survives while rho stays
         restart = done & ~finished
         self.trial = np.where(restart[:, None], self.x_est, self.trial)
         self.x = np.where(restart[:, None], self.x_est, self.x)
         self.start |= restart
         self.inner[restart] = 0
-        self.valid[:, restart] = False
+        self.valid[:, restart & worse] = False
         for i in np.flatnonzero(finished):
             self.out_x[self.rows[i]] = self.x_est[i]
             self.out_info[self.rows[i]] = FitInfo(iterations=int(self.outer[i]), h=float(self.h_est[i]),
@@ -332,6 +332,7 @@ class NotearsLasso(Learner):
 
     name = "notears-lasso"
     description = "NOTEARS with lasso as in CausalNex's from_pandas_lasso (the paper's learner)"
+    min_rows: ClassVar[int] = 1  # CausalNex fits one row, and the paper's sweeps start at n = 1
     RHO_MAX = 1e20
 
     def __init__(self, *, beta: float = 0.1, max_iter: int = 100, h_tol: float = 1e-8,
