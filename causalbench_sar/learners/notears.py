@@ -76,7 +76,8 @@ def solve_batch(objective: Objective, x0: np.ndarray, lower: np.ndarray, *, max_
     Every tick evaluates the objective once at each unfinished problem's trial point; each problem
     then moves through its own line search, L-BFGS iteration and outer (rho, alpha) schedule.
     An inner solve stops as scipy's L-BFGS-B does: max |projected gradient| <= pgtol, relative
-    decrease <= ftol, max_inner iterations, or max_ls failed line-search steps.
+    decrease <= ftol, max_inner iterations, or max_ls failed line-search steps. ``memory`` is the
+    number of L-BFGS pairs (7 measured fastest on the paper's problems and on d = 20).
     Returns the final x [B, p] and one FitInfo per problem.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
