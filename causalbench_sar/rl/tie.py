@@ -138,7 +138,19 @@ def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], task
         store.close()
         raise
     store.finish(runs_run=len(todo))
-    return runs.load(run_dir)
+    return load_rows(run_dir)
+
+
+def load_rows(run_dir: str | Path) -> pd.DataFrame:
+    """The summary rows of a collection, with numeric columns numeric (NULL as NaN) and the run
+    store's sweep columns that a collection leaves empty dropped."""
+    rows = runs.load(run_dir)
+    unused = [c for c in runs.BASE_COLUMNS if c not in ("cell", "universe", "learner", "n", "seed", "seconds")]
+    rows = rows.drop(columns=[c for c in unused if c in rows and rows[c].isna().all()])
+    for col in [*SUMMARY_COLUMNS, "n", "shd", "shd_skeleton", "precision", "recall"]:
+        if col in rows.columns and col != "stopped_early":
+            rows[col] = pd.to_numeric(rows[col], errors="coerce")
+    return rows
 
 
 def _options(universe: str, objects: int, agent: str, seed: int, timesteps: int, common: Mapping[str, Any],
@@ -350,11 +362,16 @@ def curves_figure(curves: pd.DataFrame, panels: Sequence[tuple[str, pd.DataFrame
     return fig
 
 
+AGENT_ORDER = {"oracle": 0, "learned": 1, "online": 2, "none": 3}
+
+
 def layout_table(rows: pd.DataFrame, paper: Mapping[tuple[str, int], tuple[float, ...]] | None = None) -> pd.DataFrame:
     """The paper's Tables I-III layout: Agent, No. of objects, MGR, MTT, MMI, MII (last evaluation,
-    mean ± sd over seeds), with the paper's value after each of ours when ``paper`` is given."""
+    mean ± sd over seeds), with the paper's value after each of ours when ``paper`` is given.
+    Rows by objects, then oracle, learned (by n), online, none."""
+    key = rows.assign(order=rows["agent"].map(AGENT_ORDER), n_=rows["n"].fillna(-1))
     out = []
-    for (agent, n, objects), g in rows.groupby(["agent", rows["n"].fillna(-1), "objects"], sort=False):
+    for (objects, _, n, agent), g in key.groupby(["objects", "order", "n_", "agent"], sort=True):
         rec: dict[str, Any] = {"Agent": _label(g.iloc[0]), "No. of objects": int(objects), "seeds": len(g)}
         ref = paper.get((agent, int(objects))) if paper else None
         for i, (metric, name) in enumerate((("final_mgr", "MGR"), ("final_mtt", "MTT"), ("final_mmi", "MMI"),
@@ -364,11 +381,7 @@ def layout_table(rows: pd.DataFrame, paper: Mapping[tuple[str, int], tuple[float
             if paper is not None:
                 rec[f"{name} (paper)"] = "–" if ref is None else f"{ref[i]:.2f}"
         out.append(rec)
-    order = {"oracle": 0, "learned": 1, "online": 2, "none": 3}
-    df = pd.DataFrame(out)
-    keys = [(r["No. of objects"], order.get(next((a for a, lab in LABELS.items() if r["Agent"].startswith(lab)),
-                                                  "learned"), 1), r["Agent"]) for _, r in df.iterrows()]
-    return df.iloc[sorted(range(len(df)), key=keys.__getitem__)].reset_index(drop=True)
+    return pd.DataFrame(out)
 
 
 def episode_strip(run_dir: str | Path, out: str | Path, frames: int = 20, seed: int = train_.EVAL_SEED0) -> Path:
@@ -438,8 +451,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     kind = manifest.get("kind")
     if kind not in ("tie", "reproduce-rl"):
         raise InputError(f"{run_dir}: not a tie or reproduce-rl collection (kind {kind!r})")
-    rows = runs.load(root)
-    rows = rows.assign(n=pd.to_numeric(rows["n"], errors="coerce"))
+    rows = load_rows(root)
     out.mkdir(parents=True, exist_ok=True)
     curves = _curves(rows, root)
     if len(curves):

@@ -427,7 +427,8 @@ class _Run:
     def __init__(self, spec: RLSpec, store: runs.RunStore, eval_env: SearchAndRescueVecEnv,
                  online: Any, update: Callable[..., None], start_ts: int) -> None:
         self.spec, self.store, self.eval_env, self.online, self.update = spec, store, eval_env, online, update
-        curve = load_curve(store.dir) if store.done() else pd.DataFrame(columns=["timesteps", "mgr", "seconds", "train_episodes"])
+        empty = pd.DataFrame(columns=["timesteps", "mgr", "seconds", "train_episodes"])
+        curve = load_curve(store.dir) if store.done() else empty
         self.evaluated = set(curve["timesteps"].astype(int))
         self.episodes0 = int(curve["train_episodes"].max()) if len(curve) else 0
         self.last_episodes = 0
@@ -460,7 +461,8 @@ class _Run:
                                "n": spec.discovery_samples, "seed": spec.seed, "agent": spec.agent,
                                "objects": spec.objects, "timesteps": int(ts), **scores,
                                "train_episodes": self.episodes0 + int(episodes),
-                               "train_mgr": goals / max(episodes - self.last_episodes, 1) if ts else math.nan, "fps": self.fps(ts),
+                               "train_mgr": goals / max(episodes - self.last_episodes, 1) if ts else math.nan,
+                               "fps": self.fps(ts),
                                "seconds": self.seconds0 + time.perf_counter() - self.start}
         if self.online is not None:
             row["mind_rows"] = self.online.mind.n_rows
