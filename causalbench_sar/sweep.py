@@ -375,10 +375,14 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             "replicate": cell.replicate, "restart": cell.restart, "learner_seed": seed, "error": "",
             **shared[data_key(cell)],
         }
+        if not isinstance(fitted, str):
+            try:
+                row.update(_evaluate(truths[data_key(cell)], fitted))
+            except FIT_ERRORS as exc:  # a fit the metrics cannot score is recorded, not fatal
+                fitted = f"{type(exc).__name__}: {exc}"
         if isinstance(fitted, str):
             row["error"] = fitted
         else:
-            row.update(_evaluate(truths[data_key(cell)], fitted))
             info = fitted.info_.as_dict()
             row.update({k: info[k] for k in INFO})
         rows.append({k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()})

@@ -505,9 +505,19 @@ def _load_dataset(name: str) -> tuple[pd.DataFrame, nx.DiGraph]:
 
 
 def _dataset(params: dict, where: str) -> dict:
-    """Real data with a known graph, through ``cdt.data.load_dataset``."""
+    """Real data with a known graph, through ``cdt.data.load_dataset``; the parameter
+    ``reverse`` lists edges ``"A->B"`` of the loaded graph to turn round (corrections)."""
     frame, graph = _load_dataset(params["dataset"])
     columns = [str(c) for c in frame.columns]
+    graph = graph.copy()
+    for edge in params.get("reverse", []):
+        a, _, b = edge.partition("->")
+        if not graph.has_edge(a, b):
+            raise InputError(f"{where}: parameter reverse names {edge!r}, not an edge of the loaded graph")
+        graph.remove_edge(a, b)
+        graph.add_edge(b, a)
+    if not nx.is_directed_acyclic_graph(graph):
+        raise InputError(f"{where}: the graph of {params['dataset']!r} has a cycle {nx.find_cycle(graph)}")
     adj = nx.to_numpy_array(graph, nodelist=columns, dtype=np.int8)
     return {"variables": [{"name": c, "kind": "continuous"} for c in columns],
             "table": frame.set_axis(columns, axis=1).astype(np.float64), "table_graph": adj}
