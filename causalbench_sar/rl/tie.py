@@ -69,7 +69,9 @@ BUDGETS: dict[str, dict[str, Any]] = {
     "paper": {"timesteps": {"I": 8_000_000, "II": 8_000_000, "III": 200_000_000}, "seeds": 1},
 }
 """Timesteps per run and seeds per scenario. ``paper`` is the paper's budget (8M timesteps, Table III
-up to 200M, early stopping at MGR 1 ten times); ``small`` is what this 2-core machine affords."""
+up to 200M, early stopping at MGR 1 ten times): about 100M timesteps plus 400M for Table III, days
+here. ``small`` is what this 2-core machine affords: its 14 runs of 1M timesteps took 21 minutes
+(2 local workers, the machine shared with other jobs)."""
 
 SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr",
                    f"timesteps_to_{TARGET_MGR:g}", "timesteps", "stopped_early", "seconds", "fps"]
