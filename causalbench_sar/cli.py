@@ -310,11 +310,21 @@ def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to l
     out.print(table)
 
 
+RL_KINDS = ("tie", "reproduce-rl")
+
+
 def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
-    from . import report
+    """Write a run's report (an RL collection's own, or the discovery report) and print its path."""
+    from . import report, runs
 
     target = out_dir or Path("reports") / run_dir.resolve().name
-    index = report.write_report(run_dir, target, **kwargs)
+    manifest = runs.read_manifest(run_dir) if (run_dir / runs.MANIFEST).exists() else {}
+    if manifest.get("kind") in RL_KINDS:
+        from .rl import tie as tie_
+
+        index = tie_.write_report(run_dir, target)
+    else:
+        index = report.write_report(run_dir, target, **kwargs)
     out.print(f"report: {index}")
     return index
 
