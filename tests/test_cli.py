@@ -6,7 +6,7 @@ import json
 import pandas as pd
 import pytest
 
-from conftest import run_cli
+from support import run_cli
 
 
 def test_universes_list_json_lists_every_universe():

@@ -1,12 +1,10 @@
-"""Shared test helpers."""
+"""Helpers shared by the tests (imported by name: tests/ holds no package)."""
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -16,9 +14,3 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     env = {**os.environ, "COLUMNS": "200"}
     return subprocess.run([sys.executable, str(ROOT / "cli.py"), *args], capture_output=True, text=True,
                           cwd=cwd or ROOT, env=env, timeout=600)
-
-
-@pytest.fixture
-def cli():
-    """The ``run_cli`` helper as a fixture."""
-    return run_cli
