@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any, Optional
+from typing import Annotated, Any, Optional
 
 import numpy as np
 import typer
@@ -36,6 +36,15 @@ app.add_typer(golden_app, name="golden")
 reproduce_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, with the paper's settings.")
 app.add_typer(reproduce_app, name="reproduce")
 out = Console()
+
+BACKEND_HELP = "local (joblib processes), dask (a Dask cluster) or serial."
+# Options that many commands share, declared once.
+AsJson = Annotated[bool, typer.Option("--json", help="Print JSON.")]
+Seed = Annotated[int, typer.Option("--seed", help="Root seed.")]
+Jobs = Annotated[Optional[int], typer.Option("--jobs", "-j", help="Parallel workers (default: every core).")]
+Backend = Annotated[str, typer.Option("--backend", help=BACKEND_HELP)]
+Scheduler = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address.")]
+RunDir = Annotated[Optional[Path], typer.Option("--run-dir", help="Where results go (resumes).")]
 
 
 def _emit(obj: Any) -> None:
@@ -68,7 +77,7 @@ def _universe_summary(u: universes.Universe) -> dict[str, Any]:
 
 
 @universes_app.command("list")
-def universes_list(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+def universes_list(as_json: AsJson = False) -> None:
     """List every universe with its description and parameters."""
     rows = []
     for name in universes.names():
@@ -86,7 +95,7 @@ def universes_list(as_json: bool = typer.Option(False, "--json", help="Print JSO
 
 @universes_app.command("show")
 def universes_show(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
-                   as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+                   as_json: AsJson = False) -> None:
     """Show a universe's variables, mechanisms and true edges."""
     summary = _universe_summary(universes.from_spec(spec))
     if as_json:
@@ -112,7 +121,7 @@ def universes_validate(path: Path = typer.Argument(..., help="A universe TOML fi
 @app.command()
 def generate(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
              samples: int = typer.Option(..., "--samples", "-n", min=1, help="Number of rows."),
-             seed: int = typer.Option(0, "--seed", help="Root seed."),
+             seed: Seed = 0,
              do: Optional[str] = typer.Option(None, "--do", help="Intervention VAR=VALUE[,VAR=VALUE]."),
              out_path: Optional[Path] = typer.Option(None, "--out", help="Write .csv or .parquet here."),
              ) -> None:
@@ -131,7 +140,7 @@ def generate(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
 def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true universe, NAME[:k=v,...]."),
                 pred: Path = typer.Option(..., "--pred", help="CSV adjacency or weight matrix with a header."),
                 threshold: float = typer.Option(0.0, "--threshold", min=0.0, help="Edges are |w| > threshold."),
-                as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+                as_json: AsJson = False) -> None:
     """Score a predicted graph against a universe's true DAG."""
     from . import metrics
 
@@ -148,7 +157,7 @@ def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true univers
 
 
 @learners_app.command("list")
-def learners_list(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+def learners_list(as_json: AsJson = False) -> None:
     """List the learners: names, descriptions, parameters and their defaults."""
     from . import learners
 
@@ -178,7 +187,7 @@ def learner_params(values: list[str], flag: str = "--param") -> dict[str, Any]:
 def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
         learner: str = typer.Option(..., "--learner", "-l", help="A learner name (see learners list)."),
         param: list[str] = typer.Option([], "--param", "-p", help="Learner parameter k=v; repeatable."),
-        as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+        as_json: AsJson = False) -> None:
     """Fit one learner to a data file and print the learned edges with their weights."""
     import warnings
 
@@ -225,9 +234,6 @@ def _run_dir(run_dir: Optional[Path], kind: str) -> Path:
     return Path("runs") / f"{kind}-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
 
 
-BACKEND_HELP = "local (joblib processes), dask (a Dask cluster) or serial."
-
-
 @app.command()
 def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], each NAME[:k=v,...]."),
           learner: str = typer.Option(..., "--learner", "-l", help="L[,L...], each NAME[:k=v,...]."),
@@ -236,11 +242,11 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
           restarts: int = typer.Option(1, "--restarts", help="Fits per dataset (random inits or bootstrap)."),
           bootstrap: bool = typer.Option(False, "--bootstrap", help="Restarts fit row resamples."),
           sortnregress: bool = typer.Option(False, "--sortnregress", help="Add the sortnregress artefact check."),
-          seed: int = typer.Option(0, "--seed", help="Root seed."),
-          jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
-          backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
-          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
-          run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
+          seed: Seed = 0,
+          jobs: Jobs = None,
+          backend: Backend = "local",
+          scheduler: Scheduler = None,
+          run_dir: RunDir = None,
           param: list[str] = typer.Option([], "--param", "-p", help="LEARNER.key=value; repeatable."),
           report: bool = typer.Option(True, "--report/--no-report", help="Write the HTML report at the end."),
           ) -> None:
@@ -265,12 +271,12 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
                                       help="L[,L...], each NAME[:k=v,...]."),
           max_samples: int = typer.Option(30, "--max-samples", help="Largest n tried."),
           datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
-          seed: int = typer.Option(0, "--seed", help="Root seed."),
-          jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
-          backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
-          scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
-          run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
-          as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+          seed: Seed = 0,
+          jobs: Jobs = None,
+          backend: Backend = "local",
+          scheduler: Scheduler = None,
+          run_dir: RunDir = None,
+          as_json: AsJson = False,
           ) -> None:
     """Fig 8: for each value of a family parameter, the smallest n whose mean metric reaches a target."""
     from . import sweep
@@ -296,7 +302,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
 
 @runs_app.command("list")
 def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to look for runs."),
-              as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+              as_json: AsJson = False) -> None:
     """List the runs under a folder: kind, universes, learners, cells stored and expected."""
     from . import runs
 
@@ -342,10 +348,10 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
                                                      help="Where results go (resumes)."),
                         out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder."),
                         datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
-                        seed: int = typer.Option(0, "--seed", help="Root seed."),
-                        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Workers (default: every core)."),
-                        backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
-                        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+                        seed: Seed = 0,
+                        jobs: Jobs = None,
+                        backend: Backend = "local",
+                        scheduler: Scheduler = None,
                         ) -> None:
     """Figs 3-8: the paper's learner and metrics beside corrected metrics, modern learners and baselines."""
     from . import reproduce
@@ -363,7 +369,7 @@ def rl(universe: str = typer.Option("paper-2var-connected", "--universe", "-u", 
        discovery_samples: Optional[int] = typer.Option(None, "--discovery-samples", help="n for the learned agent."),
        timesteps: int = typer.Option(200_000, "--timesteps", help="Training budget."),
        envs: int = typer.Option(64, "--envs", help="Parallel sub-envs."),
-       seed: int = typer.Option(0, "--seed", help="Root seed."),
+       seed: Seed = 0,
        random_room: bool = typer.Option(False, "--random-room", help="Place the room at random (Table III)."),
        immovable_penalty: float = typer.Option(0.0, "--immovable-penalty", help="Reward per immovable bump (<= 0)."),
        eval_every: int = typer.Option(50_000, "--eval-every", help="Timesteps between evaluations."),
@@ -390,10 +396,10 @@ def tie(universe: str = typer.Option("paper-3var-one-parent", "--universe", "-u"
         timesteps: int = typer.Option(500_000, "--timesteps", help="Training budget per run."),
         objects: int = typer.Option(18, "--objects", help="Scattered objects."),
         envs: int = typer.Option(64, "--envs", help="Parallel sub-envs per run."),
-        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Runs at once (default: every core)."),
-        backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
-        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
-        run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where results go (resumes)."),
+        jobs: Jobs = None,
+        backend: Backend = "local",
+        scheduler: Scheduler = None,
+        run_dir: RunDir = None,
         ) -> None:
     """Tie discovery quality to RL outcomes: A2C with beliefs from graphs learned on n samples."""
     from . import sweep
@@ -410,9 +416,9 @@ def tie(universe: str = typer.Option("paper-3var-one-parent", "--universe", "-u"
 @reproduce_app.command("rl")
 def reproduce_rl(budget: str = typer.Option("small", "--budget", help="small or paper."),
                  run_dir: Path = typer.Option(Path("runs/reproduce-rl"), "--run-dir", help="Where results go (resumes)."),
-                 jobs: Optional[int] = typer.Option(None, "--jobs", "-j", help="Runs at once (default: every core)."),
-                 backend: str = typer.Option("local", "--backend", help=BACKEND_HELP),
-                 scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+                 jobs: Jobs = None,
+                 backend: Backend = "local",
+                 scheduler: Scheduler = None,
                  ) -> None:
     """Tables I-III: causal (oracle) and non-causal (none) agents at an affordable budget, beside the paper."""
     from .rl import tie as tie_
@@ -435,7 +441,7 @@ def golden_update(csv: Optional[Path] = typer.Option(None, "--csv", help="Defaul
 @app.command()
 def peers(out_dir: Path = typer.Option(Path("reports/peers"), "--out", help="Report folder."),
           setting: list[str] = typer.Option(["paper", "er20"], "--setting", help="paper and/or er20; repeatable."),
-          seed: int = typer.Option(0, "--seed", help="Root seed."),
+          seed: Seed = 0,
           ) -> None:
     """Our learners, CausalNex, the NOTEARS reference and sortnregress on the same data: time and SHD."""
     from . import peers as peers_

@@ -100,14 +100,18 @@ def curve_run(tmp_path_factory) -> Path:
     return write_run(tmp_path_factory.mktemp("curve") / "run", "curve", curve_rows())
 
 
-@pytest.fixture(scope="module")
-def reproduction(tmp_path_factory) -> Path:
-    """A directory holding a curve run and a scale run, with a manifest of kind reproduce-discovery."""
-    root = tmp_path_factory.mktemp("repro") / "discovery"
+def write_reproduction(root: Path) -> Path:
+    """A curve run and a scale run under ``root``, with a manifest of kind reproduce-discovery."""
     write_run(root / "curves", "curve", curve_rows())
     write_run(root / "fig8", "scale", scale_rows(), {"scale": {"param": "nodes", "target": "paper_precision>=0.75"}})
     runs.write_manifest(root, {"kind": "reproduce-discovery", "command": ["causalbench", "reproduce", "discovery"]})
     return root
+
+
+@pytest.fixture(scope="module")
+def reproduction(tmp_path_factory) -> Path:
+    """A directory holding a synthetic paper reproduction."""
+    return write_reproduction(tmp_path_factory.mktemp("repro") / "discovery")
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 from PIL import Image, ImageStat
 
-from causalbench_sar import report, runs
-from test_report import curve_rows, scale_rows, write_run
+from causalbench_sar import report
+from test_report import write_reproduction
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="headless test needs Debian's chromium "
@@ -71,10 +71,7 @@ def probe(page_html: str, tmp: Path) -> dict:
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> Path:
     """A reproduction-like report (curves, paper view, targets, Fig 8, paper comparison, runtime)."""
-    root = tmp_path_factory.mktemp("browser") / "discovery"
-    write_run(root / "curves", "curve", curve_rows())
-    write_run(root / "fig8", "scale", scale_rows(), {"scale": {"param": "nodes", "target": "paper_precision>=0.75"}})
-    runs.write_manifest(root, {"kind": "reproduce-discovery", "command": ["causalbench", "reproduce", "discovery"]})
+    root = write_reproduction(tmp_path_factory.mktemp("browser") / "discovery")
     return report.write_report(root, root.parent / "out")
 
 
