@@ -11,7 +11,8 @@ import scipy.linalg
 
 from causalbench_sar.errors import InputError
 from causalbench_sar.learners import FitInfo, NotConvergedWarning, get
-from causalbench_sar.learners.notears import acyclicity, expm_nonneg, infer_kind
+from causalbench_sar.learners.notears import infer_kind
+from causalbench_sar.learners.notears_solver import KIND_CODES, _objective, expm_nonneg
 
 PAPER = dict(w_threshold=0.8, beta=0.01, max_iter=50)
 
@@ -164,25 +165,88 @@ def test_lasso_defaults_are_causalnex_defaults():
 @pytest.mark.parametrize("d, scale", [(2, 0.3), (3, 1.0), (5, 4.0), (10, 0.5), (20, 2.0)])
 def test_expm_matches_scipy(d, scale):
     rng = np.random.default_rng(d)
-    A = rng.random((4, d, d)) * scale * (rng.random((4, d, d)) < 0.5)
-    mine = expm_nonneg(A)
-    for k in range(4):
-        assert np.allclose(mine[k], scipy.linalg.expm(A[k]), rtol=1e-12, atol=1e-14)
+    for _ in range(4):
+        A = rng.random((d, d)) * scale * (rng.random((d, d)) < 0.5)
+        assert np.allclose(expm_nonneg(A), scipy.linalg.expm(A), rtol=1e-12, atol=1e-14)
 
 
-def test_acyclicity_value_and_gradient():
-    rng = np.random.default_rng(1)
-    W = rng.normal(size=(1, 4, 4))
-    h, grad = acyclicity(W)
+def _augmented(x, Z, starts, kinds, fi, fj, lam, rho, alpha, intercept):
+    """The augmented Lagrangian written out in numpy, for checking the compiled one."""
+    n, D = Z.shape
+    d = len(kinds)
+    m = fi.size
+    W = np.zeros((D, D))
+    W[fi, fj] = x[:m] - x[m:2 * m]
+    M = Z @ W + (x[2 * m:] if intercept else 0.0)
+    value = 0.0
+    for v, kind in enumerate(kinds):
+        z, mg = Z[:, starts[v]:starts[v + 1]], M[:, starts[v]:starts[v + 1]]
+        if kind == "gaussian":
+            value += 0.5 * np.sum((z - mg) ** 2) / n
+        elif kind == "logistic":
+            value += np.sum(np.logaddexp(0, mg) - z * mg) / n
+        elif kind == "poisson":
+            value += np.sum(np.exp(mg) - z * mg) / n
+        else:
+            value += np.sum(scipy.special.logsumexp(mg, axis=1) - np.sum(z * mg, axis=1)) / n
+    var = np.repeat(np.arange(d), np.diff(starts))
+    A = np.zeros((d, d))
+    np.add.at(A, (var[:, None], var[None, :]), W * W)
+    h = np.trace(scipy.linalg.expm(A)) - d
+    return value + lam * x[:2 * m].sum() + 0.5 * rho * h * h + alpha * h, h
+
+
+@pytest.mark.parametrize("kinds, widths, intercept, gram", [
+    (["gaussian"] * 4, [1] * 4, False, True),
+    (["gaussian"] * 4, [1] * 4, False, False),
+    (["logistic"] * 3, [1] * 3, False, False),
+    (["poisson"] * 3, [1] * 3, False, False),
+    (["gaussian", "logistic", "softmax", "gaussian"], [1, 1, 3, 1], True, False),
+])
+def test_objective_value_and_gradient(kinds, widths, intercept, gram):
+    """The compiled augmented Lagrangian matches its definition, and its gradient the finite differences."""
+    rng = np.random.default_rng(len(kinds) + sum(widths))
+    starts = np.r_[0, np.cumsum(widths)].astype(np.int64)
+    n, D = 12, starts[-1]
+    Z = rng.random((n, D))
+    for v, kind in enumerate(kinds):
+        cols = slice(starts[v], starts[v + 1])
+        if kind == "logistic":
+            Z[:, cols] = Z[:, cols] > 0.5
+        elif kind == "poisson":
+            Z[:, cols] = rng.poisson(1.0, (n, 1))
+        elif kind == "softmax":
+            Z[:, cols] = np.eye(widths[v])[rng.integers(0, widths[v], n)]
+    var = np.repeat(np.arange(len(kinds)), widths)
+    fi, fj = np.nonzero(var[:, None] != var[None, :])
+    m = fi.size
+    x = np.r_[rng.random(2 * m) * 0.4, rng.normal(size=D if intercept else 0)]
+    codes = np.array([KIND_CODES[k] for k in kinds], dtype=np.int64)
+    gram_m = Z.T @ Z / n if gram else np.zeros((0, 0))
+    args = (Z, gram_m, gram, starts, codes, fi.astype(np.int64), fj.astype(np.int64), 0.05)
+    F, G, h = _objective(x, 3.0, 0.7, *args)
+    F_ref, h_ref = _augmented(x, Z, starts, kinds, fi, fj, 0.05, 3.0, 0.7, intercept)
+    assert F == pytest.approx(F_ref, rel=1e-10) and h == pytest.approx(h_ref, rel=1e-10)
     step = 1e-6
-    for i, j in [(0, 1), (2, 3), (3, 0)]:
-        up, down = W.copy(), W.copy()
-        up[0, i, j] += step
-        down[0, i, j] -= step
-        numeric = (acyclicity(up)[0] - acyclicity(down)[0]) / (2 * step)
-        assert numeric[0] == pytest.approx(grad[0, i, j], rel=1e-6)
-    dag = np.triu(rng.normal(size=(4, 4)), 1)[None]
-    assert abs(acyclicity(dag)[0][0]) < 1e-12 and h[0] > 0
+    for k in rng.choice(x.size, 8, replace=False):
+        up, down = x.copy(), x.copy()
+        up[k] += step
+        down[k] -= step
+        numeric = (_objective(up, 3.0, 0.7, *args)[0] - _objective(down, 3.0, 0.7, *args)[0]) / (2 * step)
+        assert numeric == pytest.approx(G[k], rel=1e-5, abs=1e-8)
+
+
+def test_acyclicity_is_zero_on_a_dag():
+    rng = np.random.default_rng(1)
+    d = 4
+    fi, fj = np.nonzero(~np.eye(d, dtype=bool))
+    W = np.triu(rng.normal(size=(d, d)), 1)
+    x = np.r_[np.maximum(W[fi, fj], 0), np.maximum(-W[fi, fj], 0)]
+    args = (np.zeros((3, d)), np.zeros((d, d)), True, np.arange(d + 1), np.zeros(d, dtype=np.int64),
+            fi.astype(np.int64), fj.astype(np.int64), 0.0)
+    assert abs(_objective(x, 1.0, 0.0, *args)[2]) < 1e-12
+    x[:fi.size] += 0.1                                   # every pair now has a two-cycle
+    assert _objective(x, 1.0, 0.0, *args)[2] > 0
 
 
 def test_infer_kind():

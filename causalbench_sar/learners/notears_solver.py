@@ -1,0 +1,262 @@
+"""The NOTEARS solver (Zheng et al. 2018), compiled with numba: one augmented Lagrangian per problem.
+
+Every NOTEARS learner of the bank solves
+
+    min_W  L(W; Z) + lam * |W|_1   subject to   h(W) = tr(exp(A(W))) - d = 0,
+
+where Z [n, D] is the design (D = d columns, or more when a categorical variable is expanded
+into indicator columns), W [D, D] its edge weights, and A(W) [d, d] sums W o W over the blocks of
+columns of each pair of variables (A = W o W when D = d). W is split as W+ - W- with W+, W- >= 0 so
+the L1 term is linear; entries outside the allowed set (the diagonal among them) are not variables,
+which is the reference's (0, 0) bound. The loss is a sum over variables of
+    gaussian 0.5/n |z - m|^2,  logistic 1/n sum(log(1 + e^m) - z m),  poisson 1/n sum(e^m - z m),
+    softmax 1/n sum(logsumexp(m_g) - z_g . m_g) over a categorical variable's columns g,
+with M = Z W (+ b, intercepts, unpenalised, when asked). When every variable is Gaussian and there
+is no intercept the loss is computed from the Gram matrix G = Z^T Z / n as
+0.5 tr((I - W)^T G (I - W)), gradient -G (I - W): O(D^3) per evaluation whatever n is.
+
+The augmented Lagrangian  F = L + lam sum(W+ + W-) + rho/2 h^2 + alpha h  is minimised for fixed
+(rho, alpha) from the last accepted iterate; then, as in the reference code, rho *= 10 while the new
+h exceeds a quarter of the last accepted h, otherwise alpha += rho h, until h <= h_tol,
+rho >= rho_max or max_iter accepted steps.
+
+Each subproblem is solved by projected L-BFGS: the two-loop recursion on the free variables
+(those off their bound or with a negative gradient), a projected backtracking line search with
+Armijo's condition and safeguarded quadratic interpolation, and scipy's L-BFGS-B stopping rules
+(max |projected gradient| <= pgtol, relative decrease <= ftol, max_inner iterations, max_ls failed
+steps). The L-BFGS memory is kept across subproblems while rho is unchanged. A problem's result
+does not depend on the other problems of its batch.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+GAUSSIAN, LOGISTIC, POISSON, SOFTMAX = 0, 1, 2, 3
+KIND_CODES = {"gaussian": GAUSSIAN, "logistic": LOGISTIC, "poisson": POISSON, "softmax": SOFTMAX}
+
+_TAYLOR = 1.0 / np.cumprod(np.r_[1.0, np.arange(1.0, 17.0)])  # 1/k!, k = 0..16
+_THETA = 0.8  # 0.8^17/17! < 1e-16: degree-16 Taylor is exact to double precision below this norm
+
+jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@jit
+def _matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A @ B for square matrices: BLAS from d = 8 on, below it a loop that skips A's zeros
+    (W o W is sparse near a DAG), 3x faster than a BLAS call at d = 3."""
+    d = A.shape[0]
+    if d >= 8:
+        return A @ B
+    out = np.zeros((d, d))
+    for i in range(d):
+        for k in range(d):
+            if A[i, k] != 0.0:
+                for j in range(d):
+                    out[i, j] += A[i, k] * B[k, j]
+    return out
+
+
+@jit
+def expm_nonneg(A: np.ndarray) -> np.ndarray:
+    """exp(A) for an entrywise nonnegative d x d matrix (such as W o W).
+
+    Taylor series of degree 16 (every term is nonnegative, so truncation is the only error,
+    below 1e-16 once the max row sum is <= 0.8), evaluated by Paterson-Stockmeyer in A^4,
+    after scaling A by 2^-s and squaring the result back s times.
+    """
+    d = A.shape[0]
+    norm = A.sum(axis=1).max()
+    if not norm <= 1e300:                       # NaN and inf
+        norm = 1e300
+    s = min(max(math.ceil(math.log2(max(norm, 1e-300) / _THETA)), 0), 64)
+    A1 = A * 2.0 ** -s
+    A2 = _matmul(A1, A1)
+    A3 = _matmul(A2, A1)
+    A4 = _matmul(A3, A1)
+    E = _TAYLOR[16] * A4
+    for j in (3, 2, 1, 0):
+        if j < 3:
+            E = _matmul(A4, E)
+        E = E + _TAYLOR[4 * j + 1] * A1 + _TAYLOR[4 * j + 2] * A2 + _TAYLOR[4 * j + 3] * A3
+        for i in range(d):
+            E[i, i] += _TAYLOR[4 * j]
+    for _ in range(s):
+        E = _matmul(E, E)
+    return E
+
+
+@jit
+def _loss(W: np.ndarray, b: np.ndarray, Z: np.ndarray, gram: np.ndarray, use_gram: bool, starts: np.ndarray,
+          kinds: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """The summed per-variable losses at (W, b) and their gradients in W [D, D] and b [D]."""
+    D = W.shape[0]
+    if use_gram:
+        R = np.eye(D) - W
+        GR = gram @ R
+        return 0.5 * np.sum(R * GR), -GR, np.zeros(b.size)
+    n = Z.shape[0]
+    M = Z @ W
+    if b.size:
+        M = M + b
+    dM = np.empty_like(M)
+    value = 0.0
+    for v in range(kinds.size):
+        lo, hi = starts[v], starts[v + 1]
+        for r in range(n):
+            if kinds[v] == SOFTMAX:
+                top = M[r, lo:hi].max()
+                lse = top + math.log(np.exp(M[r, lo:hi] - top).sum())
+                value += lse / n
+                for c in range(lo, hi):
+                    value -= Z[r, c] * M[r, c] / n
+                    dM[r, c] = (math.exp(M[r, c] - lse) - Z[r, c]) / n
+                continue
+            for c in range(lo, hi):
+                m, z = M[r, c], Z[r, c]
+                if kinds[v] == GAUSSIAN:
+                    value += 0.5 * (m - z) ** 2 / n
+                    dM[r, c] = (m - z) / n
+                elif kinds[v] == LOGISTIC:
+                    value += (max(m, 0.0) + math.log1p(math.exp(-abs(m))) - z * m) / n
+                    dM[r, c] = (1.0 / (1.0 + math.exp(-m)) - z) / n
+                else:
+                    value += (math.exp(m) - z * m) / n
+                    dM[r, c] = (math.exp(m) - z) / n
+    return value, Z.T @ dM, dM.sum(axis=0)[:b.size]
+
+
+@jit
+def _objective(x: np.ndarray, rho: float, alpha: float, Z: np.ndarray, gram: np.ndarray, use_gram: bool,
+               starts: np.ndarray, kinds: np.ndarray, fi: np.ndarray, fj: np.ndarray, lam: float
+               ) -> tuple[float, np.ndarray, float]:
+    """F = L + lam sum(W+ + W-) + rho/2 h^2 + alpha h at x = [W+, W-, b], its gradient, and h."""
+    m, D, d = fi.size, Z.shape[1], kinds.size
+    W = np.zeros((D, D))
+    for k in range(m):
+        W[fi[k], fj[k]] = x[k] - x[m + k]
+    var = np.empty(D, dtype=np.int64)
+    for v in range(d):
+        var[starts[v]:starts[v + 1]] = v
+    A = np.zeros((d, d))
+    for i in range(D):
+        for j in range(D):
+            A[var[i], var[j]] += W[i, j] * W[i, j]
+    E = expm_nonneg(A)
+    h = np.trace(E) - d
+    value, gW, gb = _loss(W, x[2 * m:], Z, gram, use_gram, starts, kinds)
+    dual = rho * h + alpha                      # d/dh of rho/2 h^2 + alpha h
+    grad = np.empty(x.size)
+    for k in range(m):
+        i, j = fi[k], fj[k]
+        gh = 2.0 * W[i, j] * E[var[j], var[i]]   # d h / d W_ij = 2 W_ij exp(A)_ji
+        grad[k], grad[m + k] = gW[i, j] + lam + dual * gh, lam - gW[i, j] - dual * gh
+    grad[2 * m:] = gb
+    return value + lam * x[:2 * m].sum() + (0.5 * rho * h + alpha) * h, grad, h
+
+
+@jit
+def _direction(x: np.ndarray, g: np.ndarray, lower: np.ndarray, S: np.ndarray, Y: np.ndarray,
+               pairs: int) -> tuple[np.ndarray, float]:
+    """A quasi-Newton step (direction, initial step length) in the free variables.
+
+    Variables at their bound with a positive gradient are held; the two-loop recursion runs on
+    the newest ``pairs`` rows of the memory (newest first) restricted to the free variables, and
+    pairs without positive curvature there are skipped. Without memory, or without descent, the
+    step is steepest descent of length 1/|g|, as L-BFGS-B's first step.
+    """
+    free = (x > lower) | (g < 0)
+    Yf = Y[:pairs] * free
+    sy, a = np.zeros(pairs), np.zeros(pairs)
+    curved = np.zeros(pairs, dtype=np.bool_)
+    q = np.where(free, g, 0.0)
+    for k in range(pairs):
+        sy[k] = S[k] @ Yf[k]
+        curved[k] = sy[k] > 2.2e-16 * (Yf[k] @ Yf[k])
+        if curved[k]:
+            a[k] = (S[k] @ q) / sy[k]
+            q -= a[k] * Yf[k]
+    r = q * (sy[0] / (Yf[0] @ Yf[0]) if pairs and curved[0] else 1.0)
+    for k in range(pairs - 1, -1, -1):
+        if curved[k]:
+            r += (a[k] - (Yf[k] @ r) / sy[k]) * S[k]
+    used = curved.any()
+    step = np.where(free, -r, 0.0)
+    descent = step @ g < 0
+    if not descent:
+        step = np.where(free, -g, 0.0)
+    return step, 1.0 if descent and used else 1.0 / max(math.sqrt(step @ step), 1e-300)
+
+
+@jit
+def _solve(x0: np.ndarray, lower: np.ndarray, Z: np.ndarray, gram: np.ndarray, use_gram: bool,
+           starts: np.ndarray, kinds: np.ndarray, fi: np.ndarray, fj: np.ndarray, lam: float, max_iter: int,
+           h_tol: float, rho_max: float, memory: int, pgtol: float, ftol: float, max_inner: int,
+           max_ls: int) -> tuple[np.ndarray, int, float]:
+    """The augmented Lagrangian of one problem (module docstring); returns (x, dual steps, h)."""
+    p = x0.size
+    S, Y, pairs = np.zeros((memory, p)), np.zeros((memory, p)), 0     # L-BFGS memory, newest first
+    rho, alpha, outer = 1.0, 0.0, 0
+    x_est, h_est = x0.copy(), np.inf
+    data = (Z, gram, use_gram, starts, kinds, fi, fj, lam)
+    while True:
+        x = x_est.copy()                                   # one subproblem at (rho, alpha)
+        f, g, h = _objective(x, rho, alpha, *data)
+        for _ in range(max_inner):
+            if p == 0 or np.abs(x - np.maximum(x - g, lower)).max() <= pgtol:
+                break
+            step, t = _direction(x, g, lower, S, Y, pairs)
+            for failed in range(max_ls):                   # projected backtracking line search
+                trial = np.maximum(x + t * step, lower)
+                slope = g @ (trial - x)
+                F, G, h_new = _objective(trial, rho, alpha, *data)
+                if F <= f + 1e-4 * slope:
+                    break
+                quad = t * -slope / (2.0 * (F - f - slope))
+                t = max(min(quad, 0.5 * t), 0.1 * t) if quad == quad else 0.5 * t
+            else:
+                break
+            s_new, y_new = trial - x, G - g
+            if s_new @ y_new > 2.2e-16 * (y_new @ y_new):  # keep pairs of positive curvature
+                S[1:], Y[1:] = S[:-1].copy(), Y[:-1].copy()
+                S[0], Y[0], pairs = s_new, y_new, min(pairs + 1, memory)
+            stalled = f - F <= ftol * max(abs(f), abs(F), 1.0)
+            x, f, g, h = trial, F, G, h_new
+            if stalled:
+                break
+        if h > 0.25 * h_est:                               # the dual update
+            rho, pairs = rho * 10.0, 0
+            if rho < rho_max:
+                continue
+        x_est, h_est = x, h
+        alpha += rho * h
+        outer += 1
+        if h_est <= h_tol or rho >= rho_max or outer >= max_iter:
+            return x_est, outer, h_est
+
+
+@jit
+def solve_many(Zs: np.ndarray, grams: np.ndarray, use_gram: bool, starts: np.ndarray, kinds: np.ndarray,
+               fi: np.ndarray, fj: np.ndarray, intercept: bool, lam: float, max_iter: int, h_tol: float,
+               rho_max: float, memory: int = 7, pgtol: float = 1e-5, ftol: float = 2.220446049250313e-9,
+               max_inner: int = 15000, max_ls: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """NOTEARS for a stack of problems Zs [B, n, D] (Gram matrices [B, D, D]) sharing one structure.
+
+    ``starts`` [d + 1] are the column offsets of the variables and ``kinds`` [d] their loss codes;
+    ``(fi, fj)`` the allowed entries of W. Starts at W = 0, b = 0. Returns W [B, D, D], the dual
+    steps [B] and the final h [B]. ``memory`` is the number of L-BFGS pairs (7 measured fastest on
+    the paper's problems and on d = 20).
+    """
+    B, D, m = Zs.shape[0], Zs.shape[2], fi.size
+    p = 2 * m + (D if intercept else 0)
+    lower = np.zeros(p)
+    lower[2 * m:] = -np.inf
+    Ws, iterations, hs = np.zeros((B, D, D)), np.zeros(B, dtype=np.int64), np.zeros(B)
+    for k in range(B):
+        x, iterations[k], hs[k] = _solve(np.zeros(p), lower, Zs[k], grams[k], use_gram, starts, kinds, fi, fj,
+                                         lam, max_iter, h_tol, rho_max, memory, pgtol, ftol, max_inner, max_ls)
+        for e in range(m):
+            Ws[k, fi[e], fj[e]] = x[e] - x[m + e]
+    return Ws, iterations, hs
