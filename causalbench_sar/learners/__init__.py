@@ -19,6 +19,7 @@ ALIASES: dict[str, str] = {
     "golem-ev": "golem:GolemEV",
     "golem-nv": "golem:GolemNV",
     "dagma-linear": "dagma:DagmaLinear",
+    "dagma-mlp": "dagma:DagmaMLP",
     "sortnregress": "baselines:SortnRegress",
     "r2-sortnregress": "baselines:R2SortnRegress",
     "empty": "baselines:Empty",

@@ -43,25 +43,44 @@ def _blocks(theta: np.ndarray, d: int, m: int) -> tuple[np.ndarray, ...]:
     return pos.reshape(d, m, d), neg.reshape(d, m, d), b.reshape(d, m), v.reshape(d, m), c
 
 
+def mlp_forward(a: np.ndarray, b: np.ndarray, v: np.ndarray, c: np.ndarray,
+                X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hidden units H[n, j, k] = sigmoid(a_jk . x_n + b_jk) and residuals R = f(X) - X.
+
+    ``a`` is [output j, hidden k, input i]; f_j(x) = sum_k v_jk H_jk + c_j (module docstring).
+    """
+    n, d = X.shape
+    m = b.shape[1]
+    H = 0.5 + 0.5 * np.tanh(0.5 * ((X @ a.reshape(d * m, d).T).reshape(n, d, m) + b))  # sigmoid
+    return H, np.einsum("njk,jk->nj", H, v) + c - X
+
+
+def mlp_backward(dR: np.ndarray, H: np.ndarray, v: np.ndarray,
+                 X: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Backpropagation: from dL/dR (n x d) to dL/da, dL/db, dL/dv, dL/dc, by the chain rule
+    through f_j = sum_k v_jk sigmoid(z_jk) + c_j with sigmoid' = H (1 - H)."""
+    n, d, m = H.shape
+    dZ = dR[:, :, None] * v * H * (1.0 - H)
+    da = (dZ.reshape(n, d * m).T @ X).reshape(d, m, d)
+    return da, dZ.sum(axis=0), np.einsum("njk,nj->jk", H, dR), dR.sum(axis=0)
+
+
 def mlp_objective(theta: np.ndarray, X: np.ndarray, m: int, lambda1: float, lambda2: float,
                   rho: float, alpha: float) -> tuple[float, np.ndarray]:
     """The augmented Lagrangian of NOTEARS-MLP (module docstring) at theta, and its gradient."""
     n, d = X.shape
     pos, neg, b, v, c = _blocks(theta, d, m)
     a = pos - neg
-    H = 0.5 + 0.5 * np.tanh(0.5 * ((X @ a.reshape(d * m, d).T).reshape(n, d, m) + b))  # sigmoid
-    R = np.einsum("njk,jk->nj", H, v) + c - X
+    H, R = mlp_forward(a, b, v, c, X)
     E = sla.expm((a * a).sum(axis=1).T)
     h = np.trace(E) - d
     value = (0.5 / n * (R * R).sum() + lambda1 * (pos.sum() + neg.sum())
              + 0.5 * lambda2 * ((a * a).sum() + (v * v).sum()) + 0.5 * rho * h * h + alpha * h)
-    dR = R / n
-    dZ = dR[:, :, None] * v * H * (1.0 - H)
-    da = ((dZ.reshape(n, d * m).T @ X).reshape(d, m, d) + lambda2 * a
-          + (rho * h + alpha) * 2.0 * a * E[:, None, :])
-    dv = np.einsum("njk,nj->jk", H, dR) + lambda2 * v
-    grad = np.concatenate([(da + lambda1).ravel(), (lambda1 - da).ravel(), dZ.sum(axis=0).ravel(),
-                           dv.ravel(), dR.sum(axis=0)])
+    da, db, dv, dc = mlp_backward(R / n, H, v, X)
+    da = da + lambda2 * a + (rho * h + alpha) * 2.0 * a * E[:, None, :]
+    dv = dv + lambda2 * v
+    grad = np.concatenate([(da + lambda1).ravel(), (lambda1 - da).ravel(), db.ravel(),
+                           dv.ravel(), dc])
     return float(value), grad
 
 
