@@ -9,8 +9,11 @@ is symmetric under swapping them: from W = 0 exact arithmetic keeps w_ij = w_ji,
 rounding decides whether and which way an optimiser leaves that saddle. CausalNex does not agree
 with itself there: refitted with the columns in reverse order, it returned the same graph on only
 33 of the 80 datasets of the two worlds with movability = texture (and on all 112 well-posed
-ones). Exact parity is therefore required on the well-posed datasets (no two columns equal); the
-symmetric ones are counted and printed.
+ones). Exact parity is therefore required on the well-posed datasets (no two columns equal). On
+the symmetric ones what can match is how often the saddle is left at all (notears-lasso starts
+from an asymmetry of rounding size for that; see learners/notears.py): the number of twin-column
+datasets where the texture-movability edge is found, either way, must be CausalNex's within 15
+(about three binomial standard deviations at 96 datasets and p = 1/2).
 """
 from __future__ import annotations
 
@@ -83,3 +86,4 @@ def test_notears_lasso_matches_causalnex_on_paper_worlds():
           f"ours {found['ours']} and CausalNex {found['CausalNex']}")
     assert (~twin).sum() >= 100  # the gate below must rest on enough datasets
     assert same[~twin].mean() >= 0.95
+    assert abs(found["ours"] - found["CausalNex"]) <= 15

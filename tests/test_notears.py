@@ -223,8 +223,14 @@ def test_objective_value_and_gradient(kinds, widths, intercept, gram):
     x = np.r_[rng.random(2 * m) * 0.4, rng.normal(size=D if intercept else 0)]
     codes = np.array([KIND_CODES[k] for k in kinds], dtype=np.int64)
     gram_m = Z.T @ Z / n if gram else np.zeros((0, 0))
-    args = (Z, gram_m, gram, starts, codes, fi.astype(np.int64), fj.astype(np.int64), 0.05)
-    F, G, h = _objective(x, 3.0, 0.7, *args)
+    problem = (Z, gram_m, gram, starts, var, codes, fi.astype(np.int64), fj.astype(np.int64), 0.05)
+
+    def objective(at):
+        grad = np.zeros(at.size)
+        value, h = _objective(at, 3.0, 0.7, problem, np.zeros((D, D)), np.zeros((D, D)), grad)
+        return value, grad, h
+
+    F, G, h = objective(x)
     F_ref, h_ref = _augmented(x, Z, starts, kinds, fi, fj, 0.05, 3.0, 0.7, intercept)
     assert F == pytest.approx(F_ref, rel=1e-10) and h == pytest.approx(h_ref, rel=1e-10)
     step = 1e-6
@@ -232,7 +238,7 @@ def test_objective_value_and_gradient(kinds, widths, intercept, gram):
         up, down = x.copy(), x.copy()
         up[k] += step
         down[k] -= step
-        numeric = (_objective(up, 3.0, 0.7, *args)[0] - _objective(down, 3.0, 0.7, *args)[0]) / (2 * step)
+        numeric = (objective(up)[0] - objective(down)[0]) / (2 * step)
         assert numeric == pytest.approx(G[k], rel=1e-5, abs=1e-8)
 
 
@@ -242,11 +248,15 @@ def test_acyclicity_is_zero_on_a_dag():
     fi, fj = np.nonzero(~np.eye(d, dtype=bool))
     W = np.triu(rng.normal(size=(d, d)), 1)
     x = np.r_[np.maximum(W[fi, fj], 0), np.maximum(-W[fi, fj], 0)]
-    args = (np.zeros((3, d)), np.zeros((d, d)), True, np.arange(d + 1), np.zeros(d, dtype=np.int64),
-            fi.astype(np.int64), fj.astype(np.int64), 0.0)
-    assert abs(_objective(x, 1.0, 0.0, *args)[2]) < 1e-12
+    problem = (np.zeros((3, d)), np.zeros((d, d)), True, np.arange(d + 1), np.arange(d),
+               np.zeros(d, dtype=np.int64), fi.astype(np.int64), fj.astype(np.int64), 0.0)
+
+    def h_at(at):
+        return _objective(at, 1.0, 0.0, problem, np.zeros((d, d)), np.zeros((d, d)), np.zeros(at.size))[1]
+
+    assert abs(h_at(x)) < 1e-12
     x[:fi.size] += 0.1                                   # every pair now has a two-cycle
-    assert _objective(x, 1.0, 0.0, *args)[2] > 0
+    assert h_at(x) > 0
 
 
 def test_infer_kind():

@@ -8,6 +8,14 @@ with ``notears_solver.solve_many`` (its docstring gives the algorithm):
 * ``notears-mixed``: a loss per column kind (Gaussian, logistic, softmax), with intercepts.
 
 A fit of one dataset is the batch of one, so ``fit`` and ``fit_many`` give the same bits.
+
+Where two columns are identical (movability = texture in the paper's worlds) the problem is
+symmetric, and from W = 0 exact arithmetic never leaves the symmetric saddle, where the twin edge
+stays below any threshold. CausalNex leaves it, in about half of the cases, through rounding
+asymmetries of order 1e-16 in its matrix products. Our products keep that symmetry exactly (3 of
+96 such datasets left the saddle), so the start is W+ = TIE_BREAK * u with u_k = frac(k * golden
+ratio): an asymmetry of rounding size, the same for every problem of a shape. With it the saddle is
+left in 52 of the 96 (CausalNex: 49); which way the edge then points is a coin flip for both.
 """
 from __future__ import annotations
 
@@ -20,6 +28,7 @@ from .base import FitInfo, Learner
 from .notears_solver import KIND_CODES, solve_many
 
 _LOSS_KIND = {"l2": "gaussian", "logistic": "logistic", "poisson": "poisson"}
+TIE_BREAK = 1e-15
 
 
 def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: float, max_iter: int, h_tol: float,
@@ -29,7 +38,8 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
 
     ``kinds`` names each variable's loss (gaussian, logistic, poisson, softmax); ``starts`` gives
     the variables' column offsets in Z (default: one column each). Only the entries where
-    ``allowed`` [D, D] is True are variables; the others, the diagonal among them, stay 0.
+    ``allowed`` [D, D] is True are variables; the others, the diagonal among them, stay 0. Starts
+    from W+ = TIE_BREAK * u, W- = 0, b = 0 (module docstring).
     """
     B, n, D = Z.shape
     starts = np.arange(D + 1) if starts is None else starts
@@ -37,9 +47,11 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
     use_gram = not intercept and all(k == "gaussian" for k in kinds)
     grams = Z.transpose(0, 2, 1) @ Z / n if use_gram else np.zeros((B, 0, 0))
     fi, fj = np.nonzero(allowed)
+    x0 = np.zeros(2 * fi.size + (D if intercept else 0))
+    x0[:fi.size] = TIE_BREAK * (np.arange(1, fi.size + 1) * 0.6180339887498949 % 1.0)
     with np.errstate(all="ignore"):
         W, iterations, h = solve_many(np.ascontiguousarray(Z), np.ascontiguousarray(grams), use_gram, starts,
-                                      codes, fi.astype(np.int64), fj.astype(np.int64), intercept, float(lam),
+                                      codes, fi.astype(np.int64), fj.astype(np.int64), x0, float(lam),
                                       int(max_iter), float(h_tol), float(rho_max))
     return W, [FitInfo(iterations=int(i), h=float(v), converged=bool(v <= h_tol)) for i, v in zip(iterations, h)]
 

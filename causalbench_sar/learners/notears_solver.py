@@ -43,14 +43,24 @@ _THETA = 0.8  # 0.8^17/17! < 1e-16: degree-16 Taylor is exact to double precisio
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
+@numba.njit(cache=True, nogil=True, fastmath={"reassoc"})
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b for vectors, as a loop the compiler may vectorise (faster than a BLAS call here)."""
+    total = 0.0
+    for i in range(a.size):
+        total += a[i] * b[i]
+    return total
+
+
 @jit
-def _matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """A @ B for square matrices: BLAS from d = 8 on, below it a loop that skips A's zeros
+def _matmul(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """out = A @ B for square matrices: BLAS from d = 8 on, below it a loop that skips A's zeros
     (W o W is sparse near a DAG), 3x faster than a BLAS call at d = 3."""
     d = A.shape[0]
     if d >= 8:
-        return A @ B
-    out = np.zeros((d, d))
+        np.dot(A, B, out)
+        return out
+    out[:] = 0.0
     for i in range(d):
         for k in range(d):
             if A[i, k] != 0.0:
@@ -65,42 +75,50 @@ def expm_nonneg(A: np.ndarray) -> np.ndarray:
 
     Taylor series of degree 16 (every term is nonnegative, so truncation is the only error,
     below 1e-16 once the max row sum is <= 0.8), evaluated by Paterson-Stockmeyer in A^4,
-    after scaling A by 2^-s and squaring the result back s times.
+    E = sum_r c_r A^r + A^4 (sum_r c_(4+r) A^r + A^4 (... + c_16 A^4)), after scaling A by 2^-s
+    and squaring the result back s times. Works in one buffer of six matrices.
     """
     d = A.shape[0]
     norm = A.sum(axis=1).max()
     if not norm <= 1e300:                       # NaN and inf
         norm = 1e300
     s = min(max(math.ceil(math.log2(max(norm, 1e-300) / _THETA)), 0), 64)
-    A1 = A * 2.0 ** -s
-    A2 = _matmul(A1, A1)
-    A3 = _matmul(A2, A1)
-    A4 = _matmul(A3, A1)
-    E = _TAYLOR[16] * A4
+    buffer = np.empty((6, d, d))
+    P, E, T = buffer[:4], buffer[4], buffer[5]  # P[r] = (2^-s A)^(r+1)
+    P[0] = A
+    P[0] *= 2.0 ** -s
+    for r in range(1, 4):
+        _matmul(P[r - 1], P[0], P[r])
+    E[:] = P[3]
+    E *= _TAYLOR[16]
     for j in (3, 2, 1, 0):
         if j < 3:
-            E = _matmul(A4, E)
-        E = E + _TAYLOR[4 * j + 1] * A1 + _TAYLOR[4 * j + 2] * A2 + _TAYLOR[4 * j + 3] * A3
+            E, T = _matmul(P[3], E, T), E
+        E += _TAYLOR[4 * j + 1] * P[0] + _TAYLOR[4 * j + 2] * P[1] + _TAYLOR[4 * j + 3] * P[2]
         for i in range(d):
             E[i, i] += _TAYLOR[4 * j]
     for _ in range(s):
-        E = _matmul(E, E)
+        E, T = _matmul(E, E, T), E
     return E
 
 
 @jit
 def _loss(W: np.ndarray, b: np.ndarray, Z: np.ndarray, gram: np.ndarray, use_gram: bool, starts: np.ndarray,
-          kinds: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """The summed per-variable losses at (W, b) and their gradients in W [D, D] and b [D]."""
+          kinds: np.ndarray, gW: np.ndarray, gb: np.ndarray) -> float:
+    """The summed per-variable losses at (W, b); writes their gradients into gW [D, D] and gb [D]."""
     D = W.shape[0]
-    if use_gram:
-        R = np.eye(D) - W
-        GR = gram @ R
-        return 0.5 * np.sum(R * GR), -GR, np.zeros(b.size)
+    if use_gram:                                 # 0.5 tr((I-W)^T G (I-W)), gradient GW - G
+        _matmul(gram, W, gW)
+        value = 0.0
+        for i in range(D):
+            for j in range(D):
+                value += ((1.0 if i == j else 0.0) - W[i, j]) * (gram[i, j] - gW[i, j])
+                gW[i, j] -= gram[i, j]
+        return 0.5 * value
     n = Z.shape[0]
     M = Z @ W
     if b.size:
-        M = M + b
+        M += b
     dM = np.empty_like(M)
     value = 0.0
     for v in range(kinds.size):
@@ -125,112 +143,146 @@ def _loss(W: np.ndarray, b: np.ndarray, Z: np.ndarray, gram: np.ndarray, use_gra
                 else:
                     value += (math.exp(m) - z * m) / n
                     dM[r, c] = (math.exp(m) - z) / n
-    return value, Z.T @ dM, dM.sum(axis=0)[:b.size]
+    gW[:] = np.ascontiguousarray(Z.T) @ dM
+    if gb.size:
+        gb[:] = dM.sum(axis=0)
+    return value
 
 
 @jit
-def _objective(x: np.ndarray, rho: float, alpha: float, Z: np.ndarray, gram: np.ndarray, use_gram: bool,
-               starts: np.ndarray, kinds: np.ndarray, fi: np.ndarray, fj: np.ndarray, lam: float
-               ) -> tuple[float, np.ndarray, float]:
-    """F = L + lam sum(W+ + W-) + rho/2 h^2 + alpha h at x = [W+, W-, b], its gradient, and h."""
-    m, D, d = fi.size, Z.shape[1], kinds.size
-    W = np.zeros((D, D))
+def _objective(x: np.ndarray, rho: float, alpha: float, problem: tuple, W: np.ndarray, gW: np.ndarray,
+               grad: np.ndarray) -> tuple[float, float]:
+    """F = L + lam sum(W+ + W-) + rho/2 h^2 + alpha h at x = [W+, W-, b] and h; writes dF/dx into
+    ``grad`` (W and gW are work matrices)."""
+    Z, gram, use_gram, starts, var, kinds, fi, fj, lam = problem
+    m, D, d = fi.size, W.shape[0], kinds.size
+    W[:] = 0.0
     for k in range(m):
         W[fi[k], fj[k]] = x[k] - x[m + k]
-    var = np.empty(D, dtype=np.int64)
-    for v in range(d):
-        var[starts[v]:starts[v + 1]] = v
     A = np.zeros((d, d))
     for i in range(D):
         for j in range(D):
             A[var[i], var[j]] += W[i, j] * W[i, j]
     E = expm_nonneg(A)
     h = np.trace(E) - d
-    value, gW, gb = _loss(W, x[2 * m:], Z, gram, use_gram, starts, kinds)
+    value = _loss(W, x[2 * m:], Z, gram, use_gram, starts, kinds, gW, grad[2 * m:])
     dual = rho * h + alpha                      # d/dh of rho/2 h^2 + alpha h
-    grad = np.empty(x.size)
     for k in range(m):
         i, j = fi[k], fj[k]
         gh = 2.0 * W[i, j] * E[var[j], var[i]]   # d h / d W_ij = 2 W_ij exp(A)_ji
         grad[k], grad[m + k] = gW[i, j] + lam + dual * gh, lam - gW[i, j] - dual * gh
-    grad[2 * m:] = gb
-    return value + lam * x[:2 * m].sum() + (0.5 * rho * h + alpha) * h, grad, h
+        value += lam * (x[k] + x[m + k])
+    return value + (0.5 * rho * h + alpha) * h, h
 
 
 @jit
-def _direction(x: np.ndarray, g: np.ndarray, lower: np.ndarray, S: np.ndarray, Y: np.ndarray,
-               pairs: int) -> tuple[np.ndarray, float]:
-    """A quasi-Newton step (direction, initial step length) in the free variables.
+def _projected_gradient(x: np.ndarray, g: np.ndarray, lower: np.ndarray) -> float:
+    """max_i |x_i - max(x_i - g_i, lower_i)|, L-BFGS-B's measure of stationarity under bounds."""
+    out = 0.0
+    for i in range(x.size):
+        out = max(out, abs(x[i] - max(x[i] - g[i], lower[i])))
+    return out
+
+
+@jit
+def _direction(x: np.ndarray, g: np.ndarray, lower: np.ndarray, S: np.ndarray, Y: np.ndarray, pairs: int,
+               step: np.ndarray, Yf: np.ndarray) -> float:
+    """A quasi-Newton step in the free variables, written into ``step``; returns its initial length.
 
     Variables at their bound with a positive gradient are held; the two-loop recursion runs on
     the newest ``pairs`` rows of the memory (newest first) restricted to the free variables, and
     pairs without positive curvature there are skipped. Without memory, or without descent, the
-    step is steepest descent of length 1/|g|, as L-BFGS-B's first step.
+    step is steepest descent of length 1/|g|, as L-BFGS-B's first step. ``Yf`` is work space.
     """
-    free = (x > lower) | (g < 0)
-    Yf = Y[:pairs] * free
+    p = x.size
+    free = np.empty(p)                          # 1.0 where the variable may move
+    for i in range(p):
+        free[i] = 1.0 if x[i] > lower[i] or g[i] < 0 else 0.0
     sy, a = np.zeros(pairs), np.zeros(pairs)
-    curved = np.zeros(pairs, dtype=np.bool_)
-    q = np.where(free, g, 0.0)
+    q = step                                    # the recursion runs in place in ``step``
+    for i in range(p):
+        q[i] = g[i] * free[i]
     for k in range(pairs):
-        sy[k] = S[k] @ Yf[k]
-        curved[k] = sy[k] > 2.2e-16 * (Yf[k] @ Yf[k])
-        if curved[k]:
-            a[k] = (S[k] @ q) / sy[k]
-            q -= a[k] * Yf[k]
-    r = q * (sy[0] / (Yf[0] @ Yf[0]) if pairs and curved[0] else 1.0)
+        for i in range(p):
+            Yf[k, i] = Y[k, i] * free[i]
+        sy[k] = _dot(S[k], Yf[k])
+        if sy[k] > 2.2e-16 * _dot(Yf[k], Yf[k]):
+            a[k] = _dot(S[k], q) / sy[k]
+            _axpy(-a[k], Yf[k], q)
+        else:
+            sy[k] = 0.0                          # no positive curvature: skipped
+    used = False
+    if pairs and sy[0] > 0:
+        q *= sy[0] / _dot(Yf[0], Yf[0])
     for k in range(pairs - 1, -1, -1):
-        if curved[k]:
-            r += (a[k] - (Yf[k] @ r) / sy[k]) * S[k]
-    used = curved.any()
-    step = np.where(free, -r, 0.0)
-    descent = step @ g < 0
-    if not descent:
-        step = np.where(free, -g, 0.0)
-    return step, 1.0 if descent and used else 1.0 / max(math.sqrt(step @ step), 1e-300)
+        if sy[k] > 0:
+            used = True
+            _axpy(a[k] - _dot(Yf[k], q) / sy[k], S[k], q)
+    for i in range(p):
+        step[i] = -q[i] * free[i]
+    if _dot(step, g) < 0:
+        if used:
+            return 1.0
+    else:
+        for i in range(p):
+            step[i] = -g[i] * free[i]
+    return 1.0 / max(math.sqrt(_dot(step, step)), 1e-300)
 
 
 @jit
-def _solve(x0: np.ndarray, lower: np.ndarray, Z: np.ndarray, gram: np.ndarray, use_gram: bool,
-           starts: np.ndarray, kinds: np.ndarray, fi: np.ndarray, fj: np.ndarray, lam: float, max_iter: int,
-           h_tol: float, rho_max: float, memory: int, pgtol: float, ftol: float, max_inner: int,
-           max_ls: int) -> tuple[np.ndarray, int, float]:
-    """The augmented Lagrangian of one problem (module docstring); returns (x, dual steps, h)."""
-    p = x0.size
-    S, Y, pairs = np.zeros((memory, p)), np.zeros((memory, p)), 0     # L-BFGS memory, newest first
+def _axpy(a: float, x: np.ndarray, y: np.ndarray) -> None:
+    """y += a x, in place."""
+    for i in range(x.size):
+        y[i] += a * x[i]
+
+
+@jit
+def _solve(problem: tuple, x0: np.ndarray, lower: np.ndarray, D: int, max_iter: int, h_tol: float, rho_max: float,
+           memory: int, pgtol: float, ftol: float, max_inner: int, max_ls: int) -> tuple[np.ndarray, int, float]:
+    """The augmented Lagrangian of one problem from x0 (module docstring); returns (x, dual steps, h)."""
+    p = lower.size
+    S, Y, Yf, pairs = np.zeros((memory, p)), np.zeros((memory, p)), np.zeros((memory, p)), 0  # newest first
+    W, gW = np.zeros((D, D)), np.zeros((D, D))
+    x, g, trial, G, step = np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(p)
     rho, alpha, outer = 1.0, 0.0, 0
     x_est, h_est = x0.copy(), np.inf
-    data = (Z, gram, use_gram, starts, kinds, fi, fj, lam)
     while True:
-        x = x_est.copy()                                   # one subproblem at (rho, alpha)
-        f, g, h = _objective(x, rho, alpha, *data)
+        x[:] = x_est                                       # one subproblem at (rho, alpha)
+        f, h = _objective(x, rho, alpha, problem, W, gW, g)
         for _ in range(max_inner):
-            if p == 0 or np.abs(x - np.maximum(x - g, lower)).max() <= pgtol:
+            if _projected_gradient(x, g, lower) <= pgtol:
                 break
-            step, t = _direction(x, g, lower, S, Y, pairs)
+            t = _direction(x, g, lower, S, Y, pairs, step, Yf)
             for failed in range(max_ls):                   # projected backtracking line search
-                trial = np.maximum(x + t * step, lower)
-                slope = g @ (trial - x)
-                F, G, h_new = _objective(trial, rho, alpha, *data)
+                slope = 0.0
+                for i in range(p):
+                    trial[i] = max(x[i] + t * step[i], lower[i])
+                    slope += g[i] * (trial[i] - x[i])
+                F, h_new = _objective(trial, rho, alpha, problem, W, gW, G)
                 if F <= f + 1e-4 * slope:
                     break
                 quad = t * -slope / (2.0 * (F - f - slope))
                 t = max(min(quad, 0.5 * t), 0.1 * t) if quad == quad else 0.5 * t
             else:
                 break
-            s_new, y_new = trial - x, G - g
-            if s_new @ y_new > 2.2e-16 * (y_new @ y_new):  # keep pairs of positive curvature
-                S[1:], Y[1:] = S[:-1].copy(), Y[:-1].copy()
-                S[0], Y[0], pairs = s_new, y_new, min(pairs + 1, memory)
+            sy, yy = 0.0, 0.0
+            for i in range(p):
+                sy += (trial[i] - x[i]) * (G[i] - g[i])
+                yy += (G[i] - g[i]) ** 2
+            if sy > 2.2e-16 * yy:                          # keep pairs of positive curvature
+                for k in range(memory - 1, 0, -1):
+                    S[k], Y[k] = S[k - 1], Y[k - 1]
+                S[0], Y[0], pairs = trial - x, G - g, min(pairs + 1, memory)
             stalled = f - F <= ftol * max(abs(f), abs(F), 1.0)
-            x, f, g, h = trial, F, G, h_new
+            x, trial, g, G, f, h = trial, x, G, g, F, h_new
             if stalled:
                 break
         if h > 0.25 * h_est:                               # the dual update
             rho, pairs = rho * 10.0, 0
             if rho < rho_max:
                 continue
-        x_est, h_est = x, h
+        x_est[:] = x
+        h_est = h
         alpha += rho * h
         outer += 1
         if h_est <= h_tol or rho >= rho_max or outer >= max_iter:
@@ -239,24 +291,28 @@ def _solve(x0: np.ndarray, lower: np.ndarray, Z: np.ndarray, gram: np.ndarray, u
 
 @jit
 def solve_many(Zs: np.ndarray, grams: np.ndarray, use_gram: bool, starts: np.ndarray, kinds: np.ndarray,
-               fi: np.ndarray, fj: np.ndarray, intercept: bool, lam: float, max_iter: int, h_tol: float,
+               fi: np.ndarray, fj: np.ndarray, x0: np.ndarray, lam: float, max_iter: int, h_tol: float,
                rho_max: float, memory: int = 7, pgtol: float = 1e-5, ftol: float = 2.220446049250313e-9,
                max_inner: int = 15000, max_ls: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """NOTEARS for a stack of problems Zs [B, n, D] (Gram matrices [B, D, D]) sharing one structure.
 
     ``starts`` [d + 1] are the column offsets of the variables and ``kinds`` [d] their loss codes;
-    ``(fi, fj)`` the allowed entries of W. Starts at W = 0, b = 0. Returns W [B, D, D], the dual
+    ``(fi, fj)`` the allowed entries of W; ``x0`` the starting point [W+, W-, b], whose length says
+    whether there are intercepts (b, one per column). Returns W [B, D, D], the dual
     steps [B] and the final h [B]. ``memory`` is the number of L-BFGS pairs (7 measured fastest on
     the paper's problems and on d = 20).
     """
     B, D, m = Zs.shape[0], Zs.shape[2], fi.size
-    p = 2 * m + (D if intercept else 0)
-    lower = np.zeros(p)
+    lower = np.zeros(x0.size)
     lower[2 * m:] = -np.inf
+    var = np.empty(D, dtype=np.int64)                      # the variable of each column
+    for v in range(kinds.size):
+        var[starts[v]:starts[v + 1]] = v
     Ws, iterations, hs = np.zeros((B, D, D)), np.zeros(B, dtype=np.int64), np.zeros(B)
     for k in range(B):
-        x, iterations[k], hs[k] = _solve(np.zeros(p), lower, Zs[k], grams[k], use_gram, starts, kinds, fi, fj,
-                                         lam, max_iter, h_tol, rho_max, memory, pgtol, ftol, max_inner, max_ls)
+        problem = (Zs[k], grams[k], use_gram, starts, var, kinds, fi, fj, lam)
+        x, iterations[k], hs[k] = _solve(problem, x0, lower, D, max_iter, h_tol, rho_max, memory, pgtol, ftol,
+                                         max_inner, max_ls)
         for e in range(m):
             Ws[k, fi[e], fj[e]] = x[e] - x[m + e]
     return Ws, iterations, hs
