@@ -10,7 +10,9 @@ and may override ``_solve_many`` to fit a batch of same-shape problems at once (
 from __future__ import annotations
 
 import copy
+import functools
 import inspect
+import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -19,7 +21,7 @@ from typing import Any, ClassVar, Sequence
 import networkx as nx
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ..errors import InputError
 
@@ -40,14 +42,30 @@ class FitInfo:
         return asdict(self)
 
 
-def one_blas_thread() -> threadpool_limits:
+_controller: tuple[int, ThreadpoolController] | None = None
+
+
+def _blas_controller() -> ThreadpoolController:
+    """The process's threadpool controller, built again only when a module was imported since.
+
+    Building one rescans the loaded libraries (about 3 ms, reading /proc), far more than a small
+    fit; a new BLAS is loaded only by an import, so the count of ``sys.modules`` tells when the
+    cached one may be missing a library.
+    """
+    global _controller
+    if _controller is None or _controller[0] != len(sys.modules):
+        _controller = (len(sys.modules), ThreadpoolController())
+    return _controller[1]
+
+
+def one_blas_thread() -> Any:
     """A context that holds BLAS to one thread, restoring it on exit; every solve runs in it.
 
     Our matrices are d x d with small d, where BLAS threads only cost: on the shared 2-core
     machine under load, scipy's expm of a 3 x 3 matrix took 0.4-1.8 ms with two OpenBLAS threads
     and 17-56 us with one, and batched notears-lasso in the paper setting ran 3x faster.
     """
-    return threadpool_limits(limits=1, user_api="blas")
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 class NotConvergedWarning(UserWarning):
@@ -62,9 +80,11 @@ def check_data(X: Any, name: str = "X", min_rows: int = 2) -> tuple[np.ndarray, 
     intervention mark) are dropped first.
     """
     if isinstance(X, pd.DataFrame):
-        X = X[[c for c in X.columns if not str(c).startswith("_")]]
-        bad = [str(c) for c in X.columns if not pd.api.types.is_numeric_dtype(X[c])
-               and not pd.api.types.is_bool_dtype(X[c])]
+        marked = [str(c).startswith("_") for c in X.columns]
+        if any(marked):
+            X = X.loc[:, [not m for m in marked]]
+        bad = [str(c) for c, dtype in zip(X.columns, X.dtypes) if not pd.api.types.is_numeric_dtype(dtype)
+               and not pd.api.types.is_bool_dtype(dtype)]
         if bad:
             raise InputError(f"{name}: column {bad[0]!r} is not numeric")
         columns = [str(c) for c in X.columns]
@@ -84,6 +104,20 @@ def check_data(X: Any, name: str = "X", min_rows: int = 2) -> tuple[np.ndarray, 
     if not np.isfinite(arr).all():
         raise InputError(f"{name}: contains NaN or infinite values")
     return arr, columns
+
+
+@functools.cache
+def _param_defaults(cls: type) -> dict[str, Any]:
+    """``Learner.param_defaults`` of a class, read from its signatures once (a sweep asks per fit)."""
+    out: dict[str, Any] = {}
+    for klass in reversed(cls.__mro__):
+        init = klass.__dict__.get("__init__")
+        if init is None or klass is object:
+            continue
+        for p in inspect.signature(init).parameters.values():
+            if p.kind is p.KEYWORD_ONLY:
+                out[p.name] = p.default
+    return out
 
 
 class Learner:
@@ -118,15 +152,7 @@ class Learner:
     @classmethod
     def param_defaults(cls) -> dict[str, Any]:
         """Every constructor parameter and its default, across the class hierarchy."""
-        out: dict[str, Any] = {}
-        for klass in reversed(cls.__mro__):
-            init = klass.__dict__.get("__init__")
-            if init is None or klass is object:
-                continue
-            for p in inspect.signature(init).parameters.values():
-                if p.kind is p.KEYWORD_ONLY:
-                    out[p.name] = p.default
-        return out
+        return dict(_param_defaults(cls))
 
     def get_params(self) -> dict[str, Any]:
         """The current parameters, by name."""
