@@ -270,6 +270,7 @@ def sortability(X: np.ndarray, true_adj: np.ndarray, *, tol: float = 0.0) -> dic
     singular CausalDisco falls back to least squares per column.
     """
     from CausalDisco.analytics import r2_sortability, var_sortability
+    from sklearn import config_context
 
     tb = _true_dag(true_adj)
     x = np.asarray(X, dtype=np.float64)
@@ -283,7 +284,8 @@ def sortability(X: np.ndarray, true_adj: np.ndarray, *, tol: float = 0.0) -> dic
         return {"var_sortability": nan, "r2_sortability": nan}
     w = tb.astype(np.float64)
     constant = bool((x.max(axis=0) == x.min(axis=0)).any())
-    return {
-        "var_sortability": float(var_sortability(x, w, tol=tol)),
-        "r2_sortability": nan if constant else float(r2_sortability(x, w, tol=tol)),
-    }
+    # x is checked finite, so sklearn's per-fit checks in CausalDisco's least-squares fallback
+    # (taken when the correlation matrix is singular, as on tiny samples) are skipped.
+    with config_context(assume_finite=True, skip_parameter_validation=True):
+        r2 = nan if constant else float(r2_sortability(x, w, tol=tol))
+    return {"var_sortability": float(var_sortability(x, w, tol=tol)), "r2_sortability": r2}

@@ -29,6 +29,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 from scipy.linalg import LinAlgWarning
+from sklearn import config_context
 from sklearn.exceptions import ConvergenceWarning
 
 from ..errors import InputError
@@ -53,7 +54,9 @@ def _sort_regress(X: np.ndarray, allowed: np.ndarray,
         # Exact fits on tiny binary samples make sklearn divide by a zero noise variance, drop
         # collinear regressors from the LARS path, and make scipy invert near-singular
         # correlations; the fit is still the method's answer, so these warnings are silenced.
-        with warnings.catch_warnings():
+        # X is checked finite and the estimators' parameters are CausalDisco's constants, so
+        # sklearn's per-fit checks of both (a third of a small fit's time) are skipped.
+        with warnings.catch_warnings(), config_context(assume_finite=True, skip_parameter_validation=True):
             for category in (RuntimeWarning, LinAlgWarning, ConvergenceWarning):
                 warnings.simplefilter("ignore", category)
             W[np.ix_(varying, varying)] = sort_regress(Xv, score(Xv))
