@@ -76,27 +76,25 @@ def expm_nonneg(A: np.ndarray) -> np.ndarray:
     Taylor series of degree 16 (every term is nonnegative, so truncation is the only error,
     below 1e-16 once the max row sum is <= 0.8), evaluated by Paterson-Stockmeyer in A^4,
     E = sum_r c_r A^r + A^4 (sum_r c_(4+r) A^r + A^4 (... + c_16 A^4)), after scaling A by 2^-s
-    and squaring the result back s times. Works in one buffer of six matrices.
+    and squaring the result back s times.
     """
     d = A.shape[0]
     norm = A.sum(axis=1).max()
     if not norm <= 1e300:                       # NaN and inf
         norm = 1e300
     s = min(max(math.ceil(math.log2(max(norm, 1e-300) / _THETA)), 0), 64)
-    buffer = np.empty((6, d, d))
-    P, E, T = buffer[:4], buffer[4], buffer[5]  # P[r] = (2^-s A)^(r+1)
-    P[0] = A
-    P[0] *= 2.0 ** -s
-    for r in range(1, 4):
-        _matmul(P[r - 1], P[0], P[r])
-    E[:] = P[3]
-    E *= _TAYLOR[16]
-    for j in (3, 2, 1, 0):
+    A1, A2, A3, A4 = A * 2.0 ** -s, np.empty((d, d)), np.empty((d, d)), np.empty((d, d))
+    _matmul(A1, A1, A2)
+    _matmul(A2, A1, A3)
+    _matmul(A3, A1, A4)
+    E, T = _TAYLOR[16] * A4, np.empty((d, d))
+    for j in range(3, -1, -1):
         if j < 3:
-            E, T = _matmul(P[3], E, T), E
-        E += _TAYLOR[4 * j + 1] * P[0] + _TAYLOR[4 * j + 2] * P[1] + _TAYLOR[4 * j + 3] * P[2]
-        for i in range(d):
-            E[i, i] += _TAYLOR[4 * j]
+            E, T = _matmul(A4, E, T), E
+        for r in range(d):
+            for c in range(d):
+                E[r, c] += _TAYLOR[4 * j + 1] * A1[r, c] + _TAYLOR[4 * j + 2] * A2[r, c] + _TAYLOR[4 * j + 3] * A3[r, c]
+            E[r, r] += _TAYLOR[4 * j]
     for _ in range(s):
         E, T = _matmul(E, E, T), E
     return E
@@ -243,11 +241,11 @@ def _solve(problem: tuple, x0: np.ndarray, lower: np.ndarray, D: int, max_iter: 
     p = lower.size
     S, Y, Yf, pairs = np.zeros((memory, p)), np.zeros((memory, p)), np.zeros((memory, p)), 0  # newest first
     W, gW = np.zeros((D, D)), np.zeros((D, D))
-    x, g, trial, G, step = np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(p)
+    g, trial, G, step = np.zeros(p), np.zeros(p), np.zeros(p), np.zeros(p)
     rho, alpha, outer = 1.0, 0.0, 0
     x_est, h_est = x0.copy(), np.inf
     while True:
-        x[:] = x_est                                       # one subproblem at (rho, alpha)
+        x = x_est.copy()                                   # one subproblem at (rho, alpha)
         f, h = _objective(x, rho, alpha, problem, W, gW, g)
         for _ in range(max_inner):
             if _projected_gradient(x, g, lower) <= pgtol:
@@ -270,9 +268,11 @@ def _solve(problem: tuple, x0: np.ndarray, lower: np.ndarray, D: int, max_iter: 
                 sy += (trial[i] - x[i]) * (G[i] - g[i])
                 yy += (G[i] - g[i]) ** 2
             if sy > 2.2e-16 * yy:                          # keep pairs of positive curvature
-                for k in range(memory - 1, 0, -1):
-                    S[k], Y[k] = S[k - 1], Y[k - 1]
-                S[0], Y[0], pairs = trial - x, G - g, min(pairs + 1, memory)
+                pairs = min(pairs + 1, memory)
+                for i in range(p):
+                    for k in range(memory - 1, 0, -1):
+                        S[k, i], Y[k, i] = S[k - 1, i], Y[k - 1, i]
+                    S[0, i], Y[0, i] = trial[i] - x[i], G[i] - g[i]
             stalled = f - F <= ftol * max(abs(f), abs(F), 1.0)
             x, trial, g, G, f, h = trial, x, G, g, F, h_new
             if stalled:
@@ -281,8 +281,7 @@ def _solve(problem: tuple, x0: np.ndarray, lower: np.ndarray, D: int, max_iter: 
             rho, pairs = rho * 10.0, 0
             if rho < rho_max:
                 continue
-        x_est[:] = x
-        h_est = h
+        x_est, h_est = x.copy(), h
         alpha += rho * h
         outer += 1
         if h_est <= h_tol or rho >= rho_max or outer >= max_iter:
