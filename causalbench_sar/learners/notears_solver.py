@@ -315,3 +315,15 @@ def solve_many(Zs: np.ndarray, grams: np.ndarray, use_gram: bool, starts: np.nda
         for e in range(m):
             Ws[k, fi[e], fj[e]] = x[e] - x[m + e]
     return Ws, iterations, hs
+
+
+def warm_up() -> None:
+    """Compile the solver into numba's on-disk cache by solving one tiny problem.
+
+    The first compilation takes about 25 s; ``make setup`` calls this once, so that the workers of
+    the first sweep load the cache instead of each compiling it.
+    """
+    Z = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+    fi, fj = np.array([0, 1]), np.array([1, 0])
+    solve_many(Z[None], (Z.T @ Z / 3)[None], True, np.arange(3), np.zeros(2, dtype=np.int64), fi, fj,
+               np.zeros(4), 0.1, 5, 1e-8, 1e16)
