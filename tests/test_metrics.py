@@ -254,6 +254,51 @@ def test_sortability_degenerate_cases():
     assert metrics.sortability(ties, CHAIN, tol=1e9)["var_sortability"] == 0.5  # all within tol
 
 
+def tiny_samples(rng: np.random.Generator, count: int):
+    """(x, truth) pairs like the paper's sweeps: few rows, binary, duplicated or rounded columns,
+    so that many correlation matrices are singular; constant columns are left out."""
+    out = []
+    while len(out) < count:
+        n, d = int(rng.integers(2, 31)), int(rng.integers(2, 6))
+        x = [rng.integers(0, 2, (n, d)).astype(float), rng.uniform(size=(n, d)).round(1),
+             rng.normal(size=(n, d))][len(out) % 3]
+        if len(out) % 2:
+            x[:, -1] = 2 * x[:, 0] + 1  # an exact linear dependence
+        if (x.max(axis=0) > x.min(axis=0)).all():
+            out.append((x, random_dag(rng, d)))
+    return out
+
+
+def test_r2coeff_equals_causaldisco_bit_for_bit_singular_cases_included():
+    from CausalDisco.analytics import r2coeff
+    from scipy import linalg
+
+    singular = 0
+    for x, _ in tiny_samples(np.random.default_rng(21), 600):
+        try:
+            linalg.inv(np.corrcoef(x.T))
+        except linalg.LinAlgError:
+            singular += 1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got, expected = metrics._r2coeff(x), r2coeff(x.T)
+        np.testing.assert_array_equal(got, expected)
+    assert singular > 100, "too few singular cases to test CausalDisco's least-squares fallback"
+
+
+def test_sortability_equals_causaldisco():
+    from CausalDisco.analytics import r2_sortability, var_sortability
+
+    for x, truth in tiny_samples(np.random.default_rng(22), 300):
+        if not truth.any():
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            got = metrics.sortability(x, truth)
+            expected = (var_sortability(x, truth.astype(float)), r2_sortability(x, truth.astype(float)))
+        np.testing.assert_array_equal([got["var_sortability"], got["r2_sortability"]], expected)
+
+
 def test_sortability_bad_input():
     with pytest.raises(InputError, match="^X: "):
         metrics.sortability(np.zeros((5, 2)), CHAIN)
