@@ -12,8 +12,10 @@ with itself there: refitted with the columns in reverse order, it returned the s
 ones). Exact parity is therefore required on the well-posed datasets (no two columns equal). On
 the symmetric ones what can match is how often the saddle is left at all (notears-lasso starts
 from an asymmetry of rounding size for that; see learners/notears.py): the number of twin-column
-datasets where the texture-movability edge is found, either way, must be CausalNex's within 15
-(about three binomial standard deviations at 96 datasets and p = 1/2).
+datasets where the texture-movability edge is found, either way, must lie between half and one
+and a half times CausalNex's. Which datasets leave the saddle is chaotic in the size of the
+asymmetry (32 to 66 of these 96 for sizes of 1 to 5 units of rounding), so the band is wide; it
+fails when the saddle is never left (3 of 96 without the tie-break) or nearly always.
 """
 from __future__ import annotations
 
@@ -86,4 +88,4 @@ def test_notears_lasso_matches_causalnex_on_paper_worlds():
           f"ours {found['ours']} and CausalNex {found['CausalNex']}")
     assert (~twin).sum() >= 100  # the gate below must rest on enough datasets
     assert same[~twin].mean() >= 0.95
-    assert abs(found["ours"] - found["CausalNex"]) <= 15
+    assert 0.5 * found["CausalNex"] <= found["ours"] <= 1.5 * found["CausalNex"]

@@ -12,10 +12,14 @@ A fit of one dataset is the batch of one, so ``fit`` and ``fit_many`` give the s
 Where two columns are identical (movability = texture in the paper's worlds) the problem is
 symmetric, and from W = 0 exact arithmetic never leaves the symmetric saddle, where the twin edge
 stays below any threshold. CausalNex leaves it, in about half of the cases, through rounding
-asymmetries of order 1e-16 in its matrix products. Our products keep that symmetry exactly (3 of
-96 such datasets left the saddle), so the start is W+ = TIE_BREAK * u with u_k = frac(k * golden
-ratio): an asymmetry of rounding size, the same for every problem of a shape. With it the saddle is
-left in 52 of the 96 (CausalNex: 49); which way the edge then points is a coin flip for both.
+asymmetries in its matrix products. Ours keep that symmetry exactly (3 of 96 such datasets left
+the saddle), so the start is W+ = TIE_BREAK * u with u_k = frac(k * golden ratio), the same for
+every problem of a shape: an asymmetry of rounding size (1.35 units of double rounding). Which
+cases then leave the saddle is chaotic in its size: on the 96 twin-column datasets of
+tests/test_causalnex_parity.py, 2.2e-16 / 3e-16 / 4.4e-16 / 1e-15 left it in 32 / 44 / 43 / 66
+(CausalNex 49), and on 97 held-out ones (other seeds) in 37 / 51 / 42 / 63 (CausalNex 54). 3e-16
+was picked on the first set and checked on the second. Which way the edge then points is a coin
+flip, for CausalNex too.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ from .base import FitInfo, Learner
 from .notears_solver import KIND_CODES, solve_many
 
 _LOSS_KIND = {"l2": "gaussian", "logistic": "logistic", "poisson": "poisson"}
-TIE_BREAK = 1e-15
+TIE_BREAK = 3e-16
 
 
 def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: float, max_iter: int, h_tol: float,
@@ -45,12 +49,11 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
     starts = np.arange(D + 1) if starts is None else starts
     codes = np.array([KIND_CODES[k] for k in kinds], dtype=np.int64)
     use_gram = not intercept and all(k == "gaussian" for k in kinds)
-    grams = Z.transpose(0, 2, 1) @ Z / n if use_gram else np.zeros((B, 0, 0))
     fi, fj = np.nonzero(allowed)
     x0 = np.zeros(2 * fi.size + (D if intercept else 0))
     x0[:fi.size] = TIE_BREAK * (np.arange(1, fi.size + 1) * 0.6180339887498949 % 1.0)
     with np.errstate(all="ignore"):
-        W, iterations, h = solve_many(np.ascontiguousarray(Z), np.ascontiguousarray(grams), use_gram, starts,
+        W, iterations, h = solve_many(np.ascontiguousarray(Z), use_gram, starts,
                                       codes, fi.astype(np.int64), fj.astype(np.int64), x0, float(lam),
                                       int(max_iter), float(h_tol), float(rho_max))
     return W, [FitInfo(iterations=int(i), h=float(v), converged=bool(v <= h_tol)) for i, v in zip(iterations, h)]

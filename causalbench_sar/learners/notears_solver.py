@@ -289,11 +289,24 @@ def _solve(problem: tuple, x0: np.ndarray, lower: np.ndarray, D: int, max_iter: 
 
 
 @jit
-def solve_many(Zs: np.ndarray, grams: np.ndarray, use_gram: bool, starts: np.ndarray, kinds: np.ndarray,
+def _gram(Z: np.ndarray) -> np.ndarray:
+    """Z^T Z / n, every entry summed over the rows in the same order: two identical columns give
+    bit-identical entries, so the tie-break start is a problem's only asymmetry (see notears.py)."""
+    n, D = Z.shape
+    G = np.zeros((D, D))
+    for r in range(n):
+        for i in range(D):
+            for j in range(D):
+                G[i, j] += Z[r, i] * Z[r, j]
+    return G / n
+
+
+@jit
+def solve_many(Zs: np.ndarray, use_gram: bool, starts: np.ndarray, kinds: np.ndarray,
                fi: np.ndarray, fj: np.ndarray, x0: np.ndarray, lam: float, max_iter: int, h_tol: float,
                rho_max: float, memory: int = 7, pgtol: float = 1e-5, ftol: float = 2.220446049250313e-9,
                max_inner: int = 15000, max_ls: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """NOTEARS for a stack of problems Zs [B, n, D] (Gram matrices [B, D, D]) sharing one structure.
+    """NOTEARS for a stack of problems Zs [B, n, D] sharing one structure (``use_gram``: l2 via Z^T Z / n).
 
     ``starts`` [d + 1] are the column offsets of the variables and ``kinds`` [d] their loss codes;
     ``(fi, fj)`` the allowed entries of W; ``x0`` the starting point [W+, W-, b], whose length says
@@ -309,7 +322,7 @@ def solve_many(Zs: np.ndarray, grams: np.ndarray, use_gram: bool, starts: np.nda
         var[starts[v]:starts[v + 1]] = v
     Ws, iterations, hs = np.zeros((B, D, D)), np.zeros(B, dtype=np.int64), np.zeros(B)
     for k in range(B):
-        problem = (Zs[k], grams[k], use_gram, starts, var, kinds, fi, fj, lam)
+        problem = (Zs[k], _gram(Zs[k]) if use_gram else np.zeros((0, 0)), use_gram, starts, var, kinds, fi, fj, lam)
         x, iterations[k], hs[k] = _solve(problem, x0, lower, D, max_iter, h_tol, rho_max, memory, pgtol, ftol,
                                          max_inner, max_ls)
         for e in range(m):
@@ -325,5 +338,4 @@ def warm_up() -> None:
     """
     Z = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
     fi, fj = np.array([0, 1]), np.array([1, 0])
-    solve_many(Z[None], (Z.T @ Z / 3)[None], True, np.arange(3), np.zeros(2, dtype=np.int64), fi, fj,
-               np.zeros(4), 0.1, 5, 1e-8, 1e16)
+    solve_many(Z[None], True, np.arange(3), np.zeros(2, dtype=np.int64), fi, fj, np.zeros(4), 0.1, 5, 1e-8, 1e16)
