@@ -45,7 +45,7 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
     ``allowed`` [D, D] is True are variables; the others, the diagonal among them, stay 0. Starts
     from W+ = TIE_BREAK * u, W- = 0, b = 0 (module docstring).
     """
-    B, n, D = Z.shape
+    D = Z.shape[2]
     starts = np.arange(D + 1) if starts is None else starts
     codes = np.array([KIND_CODES[k] for k in kinds], dtype=np.int64)
     use_gram = not intercept and all(k == "gaussian" for k in kinds)
