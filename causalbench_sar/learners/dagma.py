@@ -53,7 +53,7 @@ import numpy as np
 from ..errors import InputError
 from .base import Edge, FitInfo, Learner
 from .golem import notears_h
-from .nonlinear import mlp_backward, mlp_forward
+from .nonlinear import check_mlp_params, mlp_backward, mlp_forward
 
 # The inner problem at one (mu, s): its gradient and its objective, each None outside the domain.
 Gradient = Callable[[np.ndarray], "np.ndarray | None"]
@@ -257,12 +257,7 @@ class DagmaMLP(_Dagma):
                  **kwargs: Any) -> None:
         super().__init__(lambda1=lambda1, T=T, mu_init=mu_init, s=s, warm_iter=warm_iter,
                          max_iter=max_iter, lr=lr, **kwargs)
-        if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 1:
-            raise InputError(f"{self.name}: hidden must be a positive integer, got {hidden!r}")
-        if not lambda2 >= 0:
-            raise InputError(f"{self.name}: lambda2 must be >= 0, got {lambda2}")
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise InputError(f"{self.name}: seed must be an integer >= 0, got {seed!r}")
+        check_mlp_params(self.name, hidden, lambda2, seed)
         self.hidden = hidden
         self.lambda2 = lambda2
         self.seed = seed

@@ -26,7 +26,7 @@ seeds, so ``deterministic`` is False. ``info_.iterations`` counts dual-ascent (a
 """
 from __future__ import annotations
 
-from typing import ClassVar, Sequence
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -84,6 +84,16 @@ def mlp_objective(theta: np.ndarray, X: np.ndarray, m: int, lambda1: float, lamb
     return float(value), grad
 
 
+def check_mlp_params(name: str, hidden: Any, lambda2: Any, seed: Any) -> None:
+    """Validate the parameters every MLP learner shares: hidden units, L2 weight, seed."""
+    if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 1:
+        raise InputError(f"{name}: hidden must be a positive integer, got {hidden!r}")
+    if not lambda2 >= 0:
+        raise InputError(f"{name}: lambda2 must be >= 0, got {lambda2}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"{name}: seed must be an integer >= 0, got {seed!r}")
+
+
 class NotearsMLP(Learner):
     """NOTEARS-MLP: one MLP per variable, first-layer group norms as edge weights."""
 
@@ -98,18 +108,15 @@ class NotearsMLP(Learner):
                  required_edges: Sequence[Edge] | None = None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
-        for key, value in (("hidden", hidden), ("max_iter", max_iter)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise InputError(f"{self.name}: {key} must be a positive integer, got {value!r}")
-        for key, value in (("lambda1", lambda1), ("lambda2", lambda2)):
-            if not value >= 0:
-                raise InputError(f"{self.name}: {key} must be >= 0, got {value}")
+        check_mlp_params(self.name, hidden, lambda2, seed)
+        if not isinstance(max_iter, int) or isinstance(max_iter, bool) or max_iter < 1:
+            raise InputError(f"{self.name}: max_iter must be a positive integer, got {max_iter!r}")
+        if not lambda1 >= 0:
+            raise InputError(f"{self.name}: lambda1 must be >= 0, got {lambda1}")
         if not h_tol > 0:
             raise InputError(f"{self.name}: h_tol must be > 0, got {h_tol}")
         if not rho_max > 1:
             raise InputError(f"{self.name}: rho_max must be > 1 (rho starts at 1), got {rho_max}")
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise InputError(f"{self.name}: seed must be an integer >= 0, got {seed!r}")
         self.hidden = hidden
         self.lambda1 = lambda1
         self.lambda2 = lambda2
