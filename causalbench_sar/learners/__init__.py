@@ -27,6 +27,9 @@ ALIASES: dict[str, str] = {
     # Reference peers: CausalNex in its own venv (make causalnex-venv), through a subprocess.
     "causalnex-lasso": "causalnex_peer:CausalNexLasso",
     "causalnex-notears": "causalnex_peer:CausalNexNotears",
+    # Optional peers, run only where causal-learn is installed (pip install causal-learn).
+    "pc": "causallearn_peer:PC",
+    "ges": "causallearn_peer:GES",
 }
 
 

@@ -1,0 +1,196 @@
+"""PC and GES from causal-learn as optional peers: "pc" and "ges".
+
+causal-learn is an optional dependency (``pip install causal-learn``); it is imported inside the
+fit, so listing the bank never needs it, and a fit without it is a one-line InputError.
+
+Both learners return an equivalence class, not a DAG. causal-learn encodes it in ``G.graph``
+(d x d, integer marks at each end; checked in tests/test_causallearn_peer.py): ``graph[j, i] == 1``
+and ``graph[i, j] == -1`` mean i -> j, ``graph[i, j] == graph[j, i] == -1`` mean i - j
+(undirected) and ``graph[i, j] == graph[j, i] == 1`` mean i <-> j (a PC collider conflict). Here
+``adjacency[i, j] = 1`` means i -> j (rows causes, columns effects), and an undirected or
+bidirected edge is **both directions**: ``adjacency[i, j] = adjacency[j, i] = 1``. So the graph
+may have 2-cycles: SHD counts such an edge as one reversal when the truth has i -> j, and SID is
+NaN. ``weights_`` is that 0/1 adjacency as floats (neither method estimates weights), so
+``w_threshold`` changes nothing as long as it is below 1; ``info_.h`` is NOTEARS' h of it,
+positive exactly when an undirected edge is left, and ``info_.iterations`` counts GES's Insert and
+Delete steps (0 for PC).
+
+Constant columns are left out of the fit and get no edges: a constant is independent of every
+variable, which a test or score on its zero variance cannot express (Fisher-z divides by it and
+returns NaN correlations, the Gaussian BIC takes log 0). Required edges are added by the base
+class after the fit.
+"""
+from __future__ import annotations
+
+import importlib
+import warnings
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..errors import InputError
+from .base import FitInfo, Learner
+
+INSTALL = "install it with: pip install causal-learn"
+PC_TESTS = ("fisherz", "chisq", "gsq", "kci")
+GES_SCORES = ("local_score_BIC", "local_score_BDeu")
+
+
+def to_adjacency(graph: np.ndarray) -> np.ndarray:
+    """Our 0/1 adjacency (i -> j at [i, j]) of a causal-learn ``G.graph``; undirected = both ways.
+
+    ``A[i, j] = 1`` when the mark at i is a tail (``graph[i, j] == -1``: i -> j or i - j), or both
+    marks are arrowheads (i <-> j, kept as both directions).
+    """
+    g = np.asarray(graph)
+    return ((g == -1) | ((g == 1) & (g.T == 1))).astype(np.float64)
+
+
+def _h(A: np.ndarray) -> float:
+    """NOTEARS acyclicity h(A) = tr exp(A o A) - d (Zheng et al. 2018): 0 exactly for a DAG."""
+    return float(np.trace(expm(A * A)) - A.shape[0])
+
+
+class _CausalLearnPeer(Learner):
+    """A causal-learn search on the non-constant columns, mapped back into a d x d adjacency."""
+
+    # The causal-learn module and function that run the search.
+    entry: ClassVar[tuple[str, str]] = ("", "")
+
+    def _search_function(self) -> Callable[..., Any]:
+        """causal-learn's search function, or a one-line InputError if causal-learn is missing."""
+        module, function = self.entry
+        try:
+            return getattr(importlib.import_module(module), function)
+        except ImportError:
+            raise InputError(f"{self.name}: needs the causal-learn package, which is not installed; "
+                             f"{INSTALL}") from None
+
+    def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
+        # Import causal-learn here, outside the timed solve (its first import takes about 2 s).
+        self._search_function()
+        return super()._prepare(X)
+
+    def _search(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, int]:
+        """The causal-learn ``G.graph`` of X (no constant column) and the number of search steps."""
+        raise NotImplementedError
+
+    def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
+        d = X.shape[1]
+        varying = np.flatnonzero(X.std(axis=0) > 0)
+        A = np.zeros((d, d))
+        steps = 0
+        if varying.size >= 2:
+            try:
+                with warnings.catch_warnings():
+                    # "features much larger than the sample size": the fit is still the method's.
+                    warnings.filterwarnings("ignore", message="The number of features")
+                    graph, steps = self._search(X[:, varying], allowed[np.ix_(varying, varying)])
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                if isinstance(exc, InputError):
+                    raise
+                raise InputError(f"{self.name}: causal-learn cannot fit this data: {exc}") from None
+            A[np.ix_(varying, varying)] = to_adjacency(graph)
+        A *= allowed
+        return A, FitInfo(iterations=steps, h=_h(A))
+
+
+class PC(_CausalLearnPeer):
+    """PC (Spirtes and Glymour 1991; Spirtes, Glymour and Scheines 2000) by causal-learn's ``pc``.
+
+    Skeleton search: start from the complete graph and remove i - j as soon as a conditional
+    independence test at level ``alpha`` accepts i independent of j given some subset S of the
+    current neighbours, with |S| = 0, 1, 2, ...; ``stable=True`` is the order-independent
+    PC-stable of Colombo and Maathuis (2014). Then unshielded colliders i -> k <- j (k not in the
+    separating set) and Meek's (1995) rules orient what the equivalence class fixes; the output is
+    a CPDAG (undirected edges as both directions, see the module docstring).
+
+    ``indep_test``: ``fisherz`` (partial correlation, linear-Gaussian), ``chisq`` and ``gsq``
+    (discrete data), ``kci`` (kernel test of Zhang et al. 2011; cubic in n, slow). Fisher-z's
+    statistic is sqrt(n - |S| - 3) atanh(r), so at least 4 rows are needed; a failure of
+    causal-learn on the data (a singular correlation matrix, say) is reported as an InputError.
+
+    Forbidden edges go to causal-learn as background knowledge: a pair forbidden both ways is
+    never an edge, one forbidden way orients the edge the other way; any mark still against a
+    forbidden edge after the search is removed.
+    """
+
+    name: ClassVar[str] = "pc"
+    description: ClassVar[str] = "PC-stable, CPDAG, undirected edges both ways (causal-learn, optional)"
+    min_rows: ClassVar[int] = 4
+    entry: ClassVar[tuple[str, str]] = ("causallearn.search.ConstraintBased.PC", "pc")
+
+    def __init__(self, *, alpha: float = 0.05, indep_test: str = "fisherz", stable: bool = True,
+                 w_threshold: float = 0.0, standardize: bool = False,
+                 forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        if isinstance(alpha, bool) or not isinstance(alpha, (int, float, np.number)) or not 0 < alpha < 1:
+            raise InputError(f"pc: alpha must be a number in (0, 1), got {alpha!r}")
+        if indep_test not in PC_TESTS:
+            raise InputError(f"pc: indep_test must be one of {', '.join(PC_TESTS)}, got {indep_test!r}")
+        if not isinstance(stable, bool):
+            raise InputError(f"pc: stable must be true or false, got {stable!r}")
+        self.alpha, self.indep_test, self.stable = float(alpha), indep_test, stable
+
+    def _search(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, int]:
+        pc = self._search_function()
+        from causallearn.graph.GraphNode import GraphNode
+        from causallearn.utils.PCUtils.BackgroundKnowledge import BackgroundKnowledge
+
+        names = [f"X{i}" for i in range(X.shape[1])]
+        forbidden = [(i, j) for i, j in zip(*np.nonzero(~allowed)) if i != j]
+        knowledge = BackgroundKnowledge() if forbidden else None
+        for i, j in forbidden:
+            knowledge.add_forbidden_by_node(GraphNode(names[i]), GraphNode(names[j]))
+        cg = pc(X, self.alpha, self.indep_test, self.stable, background_knowledge=knowledge,
+                show_progress=False, node_names=names)
+        return cg.G.graph, 0
+
+
+class GES(_CausalLearnPeer):
+    """GES (Chickering 2002, "Optimal structure identification with greedy search") by causal-learn.
+
+    Greedy search over equivalence classes: the forward phase applies the Insert operator that
+    raises the decomposable score most until none does, the backward phase then the Delete
+    operator; with a consistent score this finds the true CPDAG in the large-sample limit. The
+    output is a CPDAG (undirected edges as both directions, see the module docstring).
+
+    ``score_func``: ``local_score_BIC`` (linear-Gaussian, -n/2 log(residual variance) -
+    ``lambda_value`` (|Pa| + 1) log n, so 0.5 is the usual BIC; needs more rows than non-constant
+    columns, else the sample covariance is singular and the likelihood unbounded) or
+    ``local_score_BDeu`` (discrete data; Heckerman, Geiger and Chickering 1995). ``max_p`` is
+    causal-learn's ``maxP``: an Insert into a node is tried only while it has at most ``max_p``
+    parents (an Insert can add several, so a node may end with more); None is no cap.
+
+    causal-learn's GES takes no background knowledge, so forbidden edges are removed from the
+    output after the search (an undirected i - j with i -> j forbidden is kept as j -> i).
+    """
+
+    name: ClassVar[str] = "ges"
+    description: ClassVar[str] = "GES, CPDAG, undirected edges both ways (causal-learn, optional)"
+    entry: ClassVar[tuple[str, str]] = ("causallearn.search.ScoreBased.GES", "ges")
+
+    def __init__(self, *, score_func: str = "local_score_BIC", max_p: int | None = None,
+                 lambda_value: float = 0.5, w_threshold: float = 0.0, standardize: bool = False,
+                 forbidden_edges=None, required_edges=None) -> None:
+        super().__init__(w_threshold=w_threshold, standardize=standardize,
+                         forbidden_edges=forbidden_edges, required_edges=required_edges)
+        if score_func not in GES_SCORES:
+            raise InputError(f"ges: score_func must be one of {', '.join(GES_SCORES)}, got {score_func!r}")
+        if max_p is not None and (isinstance(max_p, bool) or not isinstance(max_p, (int, np.integer)) or max_p < 0):
+            raise InputError(f"ges: max_p must be an integer >= 0 or None, got {max_p!r}")
+        if isinstance(lambda_value, bool) or not isinstance(lambda_value, (int, float, np.number)) or lambda_value < 0:
+            raise InputError(f"ges: lambda_value must be a number >= 0, got {lambda_value!r}")
+        self.score_func, self.max_p, self.lambda_value = score_func, max_p, float(lambda_value)
+
+    def _search(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, int]:
+        n, m = X.shape
+        if self.score_func == "local_score_BIC" and n <= m:
+            raise InputError(f"ges: local_score_BIC needs more rows than non-constant columns, got {n} rows "
+                             f"and {m} columns")
+        ges = self._search_function()
+        lam = self.lambda_value if self.score_func == "local_score_BIC" else None
+        record = ges(X, self.score_func, self.max_p, lambda_value=lam)
+        return record["G"].graph, len(record["update1"]) + len(record["update2"])
