@@ -27,10 +27,10 @@ import warnings
 from typing import Any, Callable, ClassVar
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..errors import InputError
 from .base import FitInfo, Learner
+from .golem import notears_h
 
 INSTALL = "install it with: pip install causal-learn"
 PC_TESTS = ("fisherz", "chisq", "gsq", "kci")
@@ -45,11 +45,6 @@ def to_adjacency(graph: np.ndarray) -> np.ndarray:
     """
     g = np.asarray(graph)
     return ((g == -1) | ((g == 1) & (g.T == 1))).astype(np.float64)
-
-
-def _h(A: np.ndarray) -> float:
-    """NOTEARS acyclicity h(A) = tr exp(A o A) - d (Zheng et al. 2018): 0 exactly for a DAG."""
-    return float(np.trace(expm(A * A)) - A.shape[0])
 
 
 class _CausalLearnPeer(Learner):
@@ -93,7 +88,7 @@ class _CausalLearnPeer(Learner):
                 raise InputError(f"{self.name}: causal-learn cannot fit this data: {exc}") from None
             A[np.ix_(varying, varying)] = to_adjacency(graph)
         A *= allowed
-        return A, FitInfo(iterations=steps, h=_h(A))
+        return A, FitInfo(iterations=steps, h=notears_h(A))
 
 
 class PC(_CausalLearnPeer):

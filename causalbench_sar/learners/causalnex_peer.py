@@ -27,10 +27,10 @@ from pathlib import Path
 from typing import Any, ClassVar, Sequence
 
 import numpy as np
-from scipy.linalg import expm
 
 from ..errors import InputError
 from .base import FitInfo, Learner
+from .golem import notears_h
 
 ENV_VAR = "CAUSALBENCH_CAUSALNEX_PYTHON"
 WORKER = Path(__file__).with_name("_causalnex_worker.py")
@@ -56,11 +56,6 @@ def _imports_causalnex(python: str) -> bool:
                               timeout=120).returncode == 0
     except (OSError, subprocess.TimeoutExpired):
         return False
-
-
-def _h(W: np.ndarray) -> float:
-    """NOTEARS acyclicity h(W) = tr exp(W o W) - d (0 exactly for a DAG)."""
-    return float(np.trace(expm(W * W)) - W.shape[0])
 
 
 def _check_params(method: str, params: dict[str, Any], where: str = "causalnex peer") -> dict[str, Any]:
@@ -153,7 +148,7 @@ class CausalNexPeer:
                         "converged": bool(result["converged"][k])}
                        for k in range(len(arrays))]
         for fit in out:
-            fit["h"] = _h(fit["weights"])
+            fit["h"] = notears_h(fit["weights"])
         return out
 
 
