@@ -68,6 +68,21 @@ def one_blas_thread() -> Any:
     return _blas_controller().limit(limits=1, user_api="blas")
 
 
+def check_int(learner: str, key: str, value: Any, minimum: int = 1) -> None:
+    """Raise a one-line InputError unless ``value`` is an integer (a bool is not) >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        expected = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise InputError(f"{learner}: {key} must be {expected}, got {value!r}")
+
+
+def check_number(learner: str, key: str, value: Any, minimum: float = 0.0, *, strict: bool = False) -> None:
+    """Raise a one-line InputError unless ``value`` is a real number >= ``minimum`` (> when
+    ``strict``); NaN and bools fail."""
+    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.number))
+    if not (ok and (value > minimum if strict else value >= minimum)):
+        raise InputError(f"{learner}: {key} must be a number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+
+
 class NotConvergedWarning(UserWarning):
     """A fit stopped before meeting its tolerance; ``info_.converged`` is False."""
 

@@ -29,7 +29,7 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import FitInfo, Learner, check_int, check_number
 from .golem import notears_h
 
 INSTALL = "install it with: pip install causal-learn"
@@ -174,10 +174,9 @@ class GES(_CausalLearnPeer):
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         if score_func not in GES_SCORES:
             raise InputError(f"ges: score_func must be one of {', '.join(GES_SCORES)}, got {score_func!r}")
-        if max_p is not None and (isinstance(max_p, bool) or not isinstance(max_p, (int, np.integer)) or max_p < 0):
-            raise InputError(f"ges: max_p must be an integer >= 0 or None, got {max_p!r}")
-        if isinstance(lambda_value, bool) or not isinstance(lambda_value, (int, float, np.number)) or lambda_value < 0:
-            raise InputError(f"ges: lambda_value must be a number >= 0, got {lambda_value!r}")
+        if max_p is not None:
+            check_int("ges", "max_p", max_p, 0)
+        check_number("ges", "lambda_value", lambda_value)
         self.score_func, self.max_p, self.lambda_value = score_func, max_p, float(lambda_value)
 
     def _search(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, int]:

@@ -29,7 +29,7 @@ from typing import Any, ClassVar, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import FitInfo, Learner, check_int, check_number
 from .golem import notears_h
 
 ENV_VAR = "CAUSALBENCH_CAUSALNEX_PYTHON"
@@ -73,12 +73,10 @@ def _check_params(method: str, params: dict[str, Any], where: str = "causalnex p
         if key == "tabu_edges":
             out[key] = [[str(a), str(b)] for a, b in value]
         elif key == "max_iter":
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise InputError(f"{where}: max_iter must be a positive integer, got {value!r}")
+            check_int(where, key, value)
             out[key] = int(value)
         else:
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or value < 0:
-                raise InputError(f"{where}: {key} must be a number >= 0, got {value!r}")
+            check_number(where, key, value)
             out[key] = float(value)
     return out
 
@@ -110,8 +108,8 @@ class CausalNexPeer:
         ``converged`` and ``h`` (acyclicity of ``weights``).
         """
         checked = _check_params(method, dict(params or {}))
-        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-            raise InputError(f"causalnex peer: threads must be a positive integer, got {threads!r}")
+        if threads is not None:
+            check_int("causalnex peer", "threads", threads)
         arrays = [np.asarray(X, dtype=np.float64) for X in datasets]
         names = []
         for k, X in enumerate(arrays):

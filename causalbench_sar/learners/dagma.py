@@ -51,7 +51,7 @@ from typing import Any, Callable, ClassVar, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .base import Edge, FitInfo, Learner
+from .base import Edge, FitInfo, Learner, check_int, check_number
 from .golem import notears_h
 from .nonlinear import check_mlp_params, mlp_backward, mlp_forward
 
@@ -115,15 +115,11 @@ class _Dagma(Learner):
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         for key, value in (("T", T), ("warm_iter", warm_iter), ("max_iter", max_iter),
                            ("checkpoint", checkpoint)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise InputError(f"{self.name}: {key} must be a positive integer, got {value!r}")
-        if not isinstance(max_restarts, int) or isinstance(max_restarts, bool) or max_restarts < 0:
-            raise InputError(f"{self.name}: max_restarts must be an integer >= 0, got {max_restarts!r}")
+            check_int(self.name, key, value)
+        check_int(self.name, "max_restarts", max_restarts, 0)
         for key, value in (("mu_init", mu_init), ("lr", lr), ("tol", tol), ("h_tol", h_tol)):
-            if not value > 0:
-                raise InputError(f"{self.name}: {key} must be > 0, got {value}")
-        if not lambda1 >= 0:
-            raise InputError(f"{self.name}: lambda1 must be >= 0, got {lambda1}")
+            check_number(self.name, key, value, strict=True)
+        check_number(self.name, "lambda1", lambda1)
         if not 0 < mu_factor < 1:
             raise InputError(f"{self.name}: mu_factor must be in (0, 1), got {mu_factor}")
         for key, value in (("beta1", beta1), ("beta2", beta2)):

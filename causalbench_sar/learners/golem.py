@@ -34,7 +34,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ..errors import InputError
-from .base import Edge, FitInfo, Learner
+from .base import Edge, FitInfo, Learner, check_int, check_number
 
 
 def golem_score(W: np.ndarray, S: np.ndarray, *, equal_variances: bool, lambda1: float,
@@ -97,14 +97,11 @@ class _Golem(Learner):
                  required_edges: Sequence[Edge] | None = None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
-        for key, value in (("lambda1", lambda1), ("lambda2", lambda2)):
-            if not value >= 0:
-                raise InputError(f"{self.name}: {key} must be >= 0, got {value}")
-        if not isinstance(num_iter, int) or isinstance(num_iter, bool) or num_iter < 1:
-            raise InputError(f"{self.name}: num_iter must be a positive integer, got {num_iter!r}")
+        check_number(self.name, "lambda1", lambda1)
+        check_number(self.name, "lambda2", lambda2)
+        check_int(self.name, "num_iter", num_iter)
         for key, value in (("learning_rate", learning_rate), ("tol", tol), ("h_tol", h_tol)):
-            if not value > 0:
-                raise InputError(f"{self.name}: {key} must be > 0, got {value}")
+            check_number(self.name, key, value, strict=True)
         self.lambda1 = lambda1
         self.lambda2 = lambda2
         self.num_iter = num_iter

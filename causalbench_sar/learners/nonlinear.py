@@ -32,8 +32,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.optimize as sopt
 
-from ..errors import InputError
-from .base import Edge, FitInfo, Learner
+from .base import Edge, FitInfo, Learner, check_int, check_number
 
 
 def _blocks(theta: np.ndarray, d: int, m: int) -> tuple[np.ndarray, ...]:
@@ -86,12 +85,9 @@ def mlp_objective(theta: np.ndarray, X: np.ndarray, m: int, lambda1: float, lamb
 
 def check_mlp_params(name: str, hidden: Any, lambda2: Any, seed: Any) -> None:
     """Validate the parameters every MLP learner shares: hidden units, L2 weight, seed."""
-    if not isinstance(hidden, int) or isinstance(hidden, bool) or hidden < 1:
-        raise InputError(f"{name}: hidden must be a positive integer, got {hidden!r}")
-    if not lambda2 >= 0:
-        raise InputError(f"{name}: lambda2 must be >= 0, got {lambda2}")
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise InputError(f"{name}: seed must be an integer >= 0, got {seed!r}")
+    check_int(name, "hidden", hidden)
+    check_number(name, "lambda2", lambda2)
+    check_int(name, "seed", seed, 0)
 
 
 class NotearsMLP(Learner):
@@ -109,14 +105,10 @@ class NotearsMLP(Learner):
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
         check_mlp_params(self.name, hidden, lambda2, seed)
-        if not isinstance(max_iter, int) or isinstance(max_iter, bool) or max_iter < 1:
-            raise InputError(f"{self.name}: max_iter must be a positive integer, got {max_iter!r}")
-        if not lambda1 >= 0:
-            raise InputError(f"{self.name}: lambda1 must be >= 0, got {lambda1}")
-        if not h_tol > 0:
-            raise InputError(f"{self.name}: h_tol must be > 0, got {h_tol}")
-        if not rho_max > 1:
-            raise InputError(f"{self.name}: rho_max must be > 1 (rho starts at 1), got {rho_max}")
+        check_int(self.name, "max_iter", max_iter)
+        check_number(self.name, "lambda1", lambda1)
+        check_number(self.name, "h_tol", h_tol, strict=True)
+        check_number(self.name, "rho_max", rho_max, 1, strict=True)
         self.hidden = hidden
         self.lambda1 = lambda1
         self.lambda2 = lambda2

@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import InputError
-from .base import FitInfo, Learner
+from .base import FitInfo, Learner, check_int, check_number
 from .notears_solver import KIND_CODES, solve_many
 
 _LOSS_KIND = {"l2": "gaussian", "logistic": "logistic", "poisson": "poisson"}
@@ -60,15 +60,8 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
 
 
 def _check_schedule(name: str, max_iter: Any, h_tol: Any) -> None:
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
-        raise InputError(f"{name}: max_iter must be an integer >= 1, got {max_iter!r}")
-    if not isinstance(h_tol, (int, float)) or not h_tol > 0:
-        raise InputError(f"{name}: h_tol must be a number > 0, got {h_tol!r}")
-
-
-def _check_weight(name: str, field: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-        raise InputError(f"{name}: {field} must be a number >= 0, got {value!r}")
+    check_int(name, "max_iter", max_iter)
+    check_number(name, "h_tol", h_tol, strict=True)
 
 
 class NotearsLinear(Learner):
@@ -86,12 +79,11 @@ class NotearsLinear(Learner):
                  rho_max: float = 1e16, w_threshold: float = 0.3, **common: Any) -> None:
         super().__init__(w_threshold=w_threshold, **common)
         self.lambda1, self.loss, self.max_iter, self.h_tol, self.rho_max = lambda1, loss, max_iter, h_tol, rho_max
-        _check_weight(self.name, "lambda1", lambda1)
+        check_number(self.name, "lambda1", lambda1)
         _check_schedule(self.name, max_iter, h_tol)
         if loss not in _LOSS_KIND:
             raise InputError(f"{self.name}: loss must be one of {', '.join(_LOSS_KIND)}, got {loss!r}")
-        if not isinstance(rho_max, (int, float)) or not rho_max > 1:
-            raise InputError(f"{self.name}: rho_max must be a number > 1, got {rho_max!r}")
+        check_number(self.name, "rho_max", rho_max, 1, strict=True)
 
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
         return self._solve_many([X], allowed)[0]
@@ -127,7 +119,7 @@ class NotearsLasso(Learner):
                  w_threshold: float = 0.0, **common: Any) -> None:
         super().__init__(w_threshold=w_threshold, **common)
         self.beta, self.max_iter, self.h_tol = beta, max_iter, h_tol
-        _check_weight(self.name, "beta", beta)
+        check_number(self.name, "beta", beta)
         _check_schedule(self.name, max_iter, h_tol)
 
     def _solve(self, X: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, FitInfo]:
@@ -198,12 +190,10 @@ class NotearsMixed(Learner):
         super().__init__(w_threshold=w_threshold, **common)
         self.lambda1, self.kinds, self.max_levels = lambda1, kinds, max_levels
         self.max_iter, self.h_tol, self.rho_max = max_iter, h_tol, rho_max
-        _check_weight(self.name, "lambda1", lambda1)
+        check_number(self.name, "lambda1", lambda1)
         _check_schedule(self.name, max_iter, h_tol)
-        if not isinstance(rho_max, (int, float)) or not rho_max > 1:
-            raise InputError(f"{self.name}: rho_max must be a number > 1, got {rho_max!r}")
-        if isinstance(max_levels, bool) or not isinstance(max_levels, int) or max_levels < 3:
-            raise InputError(f"{self.name}: max_levels must be an integer >= 3, got {max_levels!r}")
+        check_number(self.name, "rho_max", rho_max, 1, strict=True)
+        check_int(self.name, "max_levels", max_levels, 3)
         if kinds is not None and not isinstance(kinds, dict):
             raise InputError(f"{self.name}: kinds must be a dict column -> kind, got {type(kinds).__name__}")
         for column, kind in (kinds or {}).items():
