@@ -29,7 +29,15 @@ immovable interaction. After ``T`` steps the episode is truncated (not terminate
 
 Observation: the robot reveals the cell in front of each action (and the cell behind a
 movable object it tries to push); revealed cells stay true because only the robot moves
-objects. Modes: ``full`` (a Dict: ``grid`` ``(G, G, C)`` float32 with channels free, wall,
+objects. With a camera (``view_radius`` r >= 1) it also sees, at the start and after every step,
+every cell within Euclidean distance r of its cell (``dr**2 + dc**2 <= r**2``, no occlusion), so
+an object's features and belief show before it is touched.
+
+Room sides: by default fixed as above. With ``random_sides`` each of the 12 side objects takes a
+uniform pool row per episode, so its movability follows the universe's mechanism; when no side
+in ``ENTRANCE_LETTERS`` (the sides through which a push leads to the goal: B is pushed into the
+goal, D and E into a dead end) came out movable, one of them, drawn at random, takes a movable
+row, so the room always has an entrance. Modes: ``full`` (a Dict: ``grid`` ``(G, G, C)`` float32 with channels free, wall,
 object, goal, robot, one per feature and the movability belief P(movable) of the object's
 type; ``goal_rel``, the goal's position relative to the robot; ``actions``, the last
 ``history`` actions one-hot), ``no-belief`` (the same without the belief channel), ``paper``
@@ -63,6 +71,7 @@ MAP_CHANNELS = ("free", "wall", "object", "goal", "robot")
 ROOM = ("uuuuuuu", "urABCru", "uDuouEu", "uFuuuGu", "uHuuuIu", "urJKLru", "uuuuuuu")
 ROOM_LETTERS = "ABCDEFGHIJKL"
 MOVABLE_LETTERS = "BFGK"
+ENTRANCE_LETTERS = "ACFGHIJKL"
 ROOM_SIZE = len(ROOM)
 FREE, WALL, GOAL = 0, 1, 2
 ACTION_ROWS = np.array([-1, 1, 0, 0])
@@ -231,6 +240,8 @@ class SARConfig:
     observation: str
     history: int
     pool: ObjectPool
+    view_radius: int = 0
+    random_sides: bool = False
 
     @property
     def cells(self) -> int:
@@ -251,14 +262,20 @@ class SARConfig:
 def make_config(*, grid_size: int = 20, num_objects: int = 18, num_starts: int = 8,
                 max_steps: int = 800, random_room: bool = False, immovable_penalty: float = 0.0,
                 universe: Any = "paper-2var-connected", observation: str = "full", history: int = 4,
-                pool_size: int = 8192, pool_seed: int = 0) -> SARConfig:
+                pool_size: int = 8192, pool_seed: int = 0, view_radius: int = 0,
+                random_sides: bool = False) -> SARConfig:
     """Validate the env options (one-line InputError on bad input) and draw the object pool."""
     for name, value, low in (("grid_size", grid_size, 11), ("num_objects", num_objects, 0),
                              ("num_starts", num_starts, 1), ("max_steps", max_steps, 1),
                              ("history", history, 0), ("pool_size", pool_size, 1),
-                             ("pool_seed", pool_seed, 0)):
+                             ("pool_seed", pool_seed, 0), ("view_radius", view_radius, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    for name, value in (("random_room", random_room), ("random_sides", random_sides)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise InputError(f"{name}: expected true or false, got {value!r}")
+    if view_radius >= grid_size:
+        raise InputError(f"view_radius: expected less than grid_size {grid_size}, got {view_radius}")
     if observation not in OBS_MODES:
         raise InputError(f"observation: expected one of {', '.join(OBS_MODES)}, got {observation!r}")
     if (isinstance(immovable_penalty, bool) or not isinstance(immovable_penalty, (int, float, np.number))
@@ -274,7 +291,8 @@ def make_config(*, grid_size: int = 20, num_objects: int = 18, num_starts: int =
         raise InputError(f"observation: {observation!r} needs discrete features; "
                          f"universe {pool.universe!r} has continuous ones")
     return SARConfig(int(grid_size), int(num_objects), int(num_starts), int(max_steps),
-                     bool(random_room), float(immovable_penalty), observation, int(history), pool)
+                     bool(random_room), float(immovable_penalty), observation, int(history), pool,
+                     int(view_radius), bool(random_sides))
 
 
 def room_origins(grid_size: int, random_room: bool) -> list[tuple[int, int]]:
@@ -305,6 +323,26 @@ _LETTERS = _room_offsets(ROOM_LETTERS)
 _CORNERS = np.array([(i, j) for i, row in enumerate(ROOM) for j, ch in enumerate(row) if ch == "r"])
 _GOAL = _room_offsets("o")[0]
 _MOVABLE_SLOT = np.array([ch in MOVABLE_LETTERS for ch in ROOM_LETTERS])
+_ENTRANCE_SLOTS = np.array([ROOM_LETTERS.index(ch) for ch in ENTRANCE_LETTERS])
+
+
+def view_offsets(radius: int) -> np.ndarray:
+    """``(K, 2)`` row/col offsets of the camera's field of view: ``dr**2 + dc**2 <= radius**2``."""
+    d = np.arange(-radius, radius + 1)
+    dr, dc = np.meshgrid(d, d, indexing="ij")
+    keep = dr ** 2 + dc ** 2 <= radius ** 2
+    return np.stack([dr[keep], dc[keep]], axis=1)
+
+
+def view_cells(cfg: SARConfig, robot: np.ndarray) -> np.ndarray:
+    """``(B, K)`` cells in the field of view of robots at cells ``robot`` (``view_radius`` >= 1);
+    offsets that leave the grid give the robot's own cell instead."""
+    g = cfg.grid_size
+    off = view_offsets(cfg.view_radius)
+    r, c = np.divmod(np.asarray(robot, dtype=np.int64), g)
+    rr, cc = r[:, None] + off[:, 0], c[:, None] + off[:, 1]
+    inside = (rr >= 0) & (rr < g) & (cc >= 0) & (cc < g)
+    return np.where(inside, rr * g + cc, robot[:, None])
 
 
 # -- episodes: state of a batch of sub-envs -------------------------------------------------------
@@ -395,11 +433,12 @@ class EpisodeState:
         Draws of key k: 0 the next episode's key; 1, 2 room row/col; 3 start pick; 4 .. 4+G*G-1
         cell order (the candidate cells sorted by their draw: the first ``num_starts`` are the
         start candidates, the next ``num_objects`` the object cells); then one draw per object
-        slot choosing its pool row. ``belief`` is P(movable) per pool row.
+        slot choosing its pool row; with ``random_sides`` two more: the entrance side made
+        movable when none is, and its movable row. ``belief`` is P(movable) per pool row.
         """
         cfg, g = self.cfg, self.cfg.grid_size
         b = len(ids)
-        draws = stream(keys, 0, 4 + cfg.cells + cfg.n_slots)
+        draws = stream(keys, 0, 4 + cfg.cells + cfg.n_slots + 2 * cfg.random_sides)
         u = unit(draws)
         if cfg.random_room:
             span = g - ROOM_SIZE - 1
@@ -419,10 +458,17 @@ class EpisodeState:
 
         pool = cfg.pool
         us = u[:, 4 + cfg.cells:]
-        mov_pick = pool.movable_rows[(us[:, :n_room] * len(pool.movable_rows)).astype(np.int64)]
-        imm_pick = pool.immovable_rows[(us[:, :n_room] * len(pool.immovable_rows)).astype(np.int64)]
-        slot_rows = np.concatenate([np.where(_MOVABLE_SLOT, mov_pick, imm_pick),
-                                    (us[:, n_room:] * len(pool.movable)).astype(np.int64)], axis=1)
+        if cfg.random_sides:
+            slot_rows = (us[:, :cfg.n_slots] * len(pool.movable)).astype(np.int64)
+            shut = np.flatnonzero(~pool.movable[slot_rows[:, _ENTRANCE_SLOTS]].any(axis=1))
+            side = _ENTRANCE_SLOTS[(us[shut, cfg.n_slots] * len(_ENTRANCE_SLOTS)).astype(np.int64)]
+            slot_rows[shut, side] = pool.movable_rows[(us[shut, cfg.n_slots + 1]
+                                                       * len(pool.movable_rows)).astype(np.int64)]
+        else:
+            mov_pick = pool.movable_rows[(us[:, :n_room] * len(pool.movable_rows)).astype(np.int64)]
+            imm_pick = pool.immovable_rows[(us[:, :n_room] * len(pool.immovable_rows)).astype(np.int64)]
+            slot_rows = np.concatenate([np.where(_MOVABLE_SLOT, mov_pick, imm_pick),
+                                        (us[:, n_room:] * len(pool.movable)).astype(np.int64)], axis=1)
 
         self.terrain[ids] = self._terrain_o[oi]
         self.occ[ids] = occ
@@ -446,6 +492,8 @@ class EpisodeState:
         revealed = np.zeros((b, cfg.cells), bool)
         revealed[np.arange(b), robot] = True
         revealed[np.arange(b), goal] = True
+        if cfg.view_radius:
+            revealed[np.arange(b)[:, None], view_cells(cfg, robot)] = True
         self.revealed[ids] = revealed
         self.steps[ids] = 0
         self.n_movable[ids] = 0
@@ -504,14 +552,19 @@ def write_cells(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src: n
     nothing; the goal and the robot always show. Each cell's view indexes its sub-env's view
     table, and the rows are copied with one flat gather and one flat scatter.
     """
-    g2 = s.cfg.cells
-    at = (src * g2 + cells).ravel()
+    out = grid_items(obs, s.width)
+    out[(dst * s.cfg.cells + cells).ravel()] = cell_items(s, src, cells)
+
+
+def cell_items(s: EpisodeState, src: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """What cells ``cells[i]`` of sub-env ``src[i]`` show now, one observation item per cell
+    (flattened): each cell's view (see ``N_STATIC_VIEWS``) looked up in its sub-env's view table."""
+    at = (src * s.cfg.cells + cells).ravel()
     rev, occ = s.revealed.ravel()[at], s.occ.ravel()[at]
     srcb = np.broadcast_to(src, cells.shape).ravel()
     view = _VIEW_OF[s.terrain.ravel()[at] * 2 + rev] + (cells.ravel() == s.robot[srcb])
     view = np.where(rev & (occ >= 0), N_STATIC_VIEWS + occ, view)
-    out = grid_items(obs, s.width)
-    out[(dst * g2 + cells).ravel()] = s.view_items[srcb * (N_STATIC_VIEWS + s.cfg.n_slots) + view]
+    return s.view_items[srcb * (N_STATIC_VIEWS + s.cfg.n_slots) + view]
 
 
 def write_vectors(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src: np.ndarray | slice,
@@ -616,7 +669,8 @@ class SearchAndRescueEnv(gym.Env):
     """One search-and-rescue episode at a time (see the module docstring for the world).
 
     Options: ``grid_size`` (20), ``num_objects`` scattered objects (18), ``num_starts`` (8),
-    ``max_steps`` (800), ``random_room`` (False), ``immovable_penalty`` (0), ``universe`` (a
+    ``max_steps`` (800), ``random_room`` (False), ``random_sides`` (False), ``view_radius`` (0:
+    no camera), ``immovable_penalty`` (0), ``universe`` (a
     name/spec or universe object), ``observation`` mode, ``history`` of actions shown (4),
     ``belief`` (see ``pool_belief``), ``pool_size``/``pool_seed`` of the object pool.
     Each step's info holds ``goal_reached``, ``steps``, ``movable_interactions``,
@@ -710,9 +764,14 @@ class SearchAndRescueEnv(gym.Env):
         if cfg.history:
             s.actions[0, :-1] = s.actions[0, 1:]
             s.actions[0, -1] = a
+        changed = [pos, front, behind]
+        if cfg.view_radius:
+            seen = view_cells(cfg, s.robot[:1])[0]
+            s.revealed[0, seen] = True
+            changed += seen.tolist()
         terminated = bool(s.robot[0] == s.goal[0])
         truncated = not terminated and int(s.steps[0]) >= cfg.max_steps
-        return self._obs((pos, front, behind)), reward, terminated, truncated, self._info(row, moved)
+        return self._obs(changed), reward, terminated, truncated, self._info(row, moved)
 
     def render(self) -> np.ndarray | None:
         """The grid as an RGB array when ``render_mode="rgb_array"``."""

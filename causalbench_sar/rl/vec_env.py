@@ -7,7 +7,8 @@ their last episode, as the single env does on ``reset()`` without a seed, so sub
 after ``reset(seed=[s0, s1, ...])`` replays the single env's episodes after ``reset(seed=s_i)``.
 
 Observations are rewritten only at the cells a step may change (robot's cell, the cell in
-front, the cell behind), into two alternating buffers; a reset sub-env is rewritten whole.
+front, the cell behind, and with a camera the cells in view), into two alternating buffers; a
+reset sub-env is rewritten whole.
 ``SearchAndRescueVecEnv`` (Stable-Baselines3) returns those buffers without copying, so an
 observation stays valid until the second next step, as SB3's algorithms need; copy it to keep
 it longer. ``SearchAndRescueVectorEnv`` (``gymnasium.make_vec``) returns copies.
@@ -27,7 +28,8 @@ from stable_baselines3.common.vec_env import VecEnv
 from ..errors import InputError
 from .env import (ACTION_COLS, ACTION_ROWS, FREE, GOAL, N_STATIC_VIEWS, WALL, Belief, EpisodeState,
                   ObjectPool, empty_observation, goal_reward, grid_items, make_config,
-                  observe, pool_belief, render_frame, seed_key, write_cells, write_vectors)
+                  cell_items, observe, pool_belief, render_frame, seed_key, view_cells, write_cells,
+                  write_vectors)
 
 EPISODE_KEYS = ("goal_reached", "steps", "movable_interactions", "immovable_interactions")
 
@@ -161,6 +163,11 @@ class SARBatch:
         views[:, 0], views[:, 1], views[:, 2] = np.where(moved, 2, 3), v_front, np.where(movable, v_b, v_front)
         at = (self._cell0[:, None] + cells).ravel()
         new_items = s.view_items[(self._view0 + views).ravel()]
+        if cfg.view_radius:
+            seen = view_cells(cfg, s.robot)
+            revealed[(self._cell0[:, None] + seen).ravel()] = True
+            at = np.concatenate([at, (self._cell0[:, None] + seen).ravel()])
+            new_items = np.concatenate([new_items, cell_items(s, self._all[:, None], seen)])
 
         done_ids = np.flatnonzero(done)
         final, stats = None, {}
