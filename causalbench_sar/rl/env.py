@@ -511,7 +511,9 @@ def observation_space(cfg: SARConfig) -> spaces.Space:
     Paper modes: the ``G x G`` int32 code grid (0 wall, 1 free or unknown, 2 + type index per
     object type, or one code for all in ``paper-noncausal``, then robot, goal). Else a Dict:
     ``grid`` ``(G, G, C)`` float32 with channels ``grid_channels`` (free, wall, object, goal,
-    robot, one per feature, belief), ``goal_rel`` (2,) and ``actions`` (4 * history,).
+    robot, one per feature, belief), ``goal_rel`` (2,) and ``actions`` (4 * history,); with a
+    camera also ``local``, the ``(2r+1, 2r+1, C)`` window of the grid centred on the robot
+    (egocentric; cells off the grid show wall).
     """
     g = cfg.grid_size
     if cfg.observation.startswith("paper"):
@@ -526,6 +528,10 @@ def observation_space(cfg: SARConfig) -> spaces.Space:
         "grid": spaces.Box(np.broadcast_to(low, (g, g, low.size)), np.broadcast_to(high, (g, g, low.size)),
                            dtype=np.float32),
         "goal_rel": spaces.Box(-1.0, 1.0, (2,), np.float32)}
+    if cfg.view_radius:
+        w = 2 * cfg.view_radius + 1
+        parts["local"] = spaces.Box(np.broadcast_to(low, (w, w, low.size)), np.broadcast_to(high, (w, w, low.size)),
+                                    dtype=np.float32)
     if cfg.history:
         parts["actions"] = spaces.Box(0.0, 1.0, (cfg.history * 4,), np.float32)
     return spaces.Dict(parts)
@@ -574,6 +580,8 @@ def write_vectors(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src:
     col), and the last actions one-hot (oldest first)."""
     if isinstance(obs, np.ndarray):
         return
+    if "local" in obs:
+        write_local(obs, s, src, dst)
     if isinstance(src, slice):      # the whole batch, in order: write in place
         np.subtract(s.goal_rc, s.cell_rc[s.robot], out=obs["goal_rel"])
         if "actions" in obs:
@@ -583,6 +591,30 @@ def write_vectors(obs: dict[str, np.ndarray] | np.ndarray, s: EpisodeState, src:
     if "actions" in obs:
         hot = _ONE_HOT[s.actions[src]]
         obs["actions"][dst] = hot.reshape(len(hot), -1)
+
+
+def window_cells(cfg: SARConfig, robot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The ``(B, (2r+1)**2)`` cells of the square window centred on each robot cell (row-major)
+    and the mask of those on the grid (off-grid entries hold the robot's cell)."""
+    g, r = cfg.grid_size, cfg.view_radius
+    d = np.arange(-r, r + 1)
+    rr = (robot // g)[:, None, None] + d[None, :, None]
+    cc = (robot % g)[:, None, None] + d[None, None, :]
+    inside = ((rr >= 0) & (rr < g) & (cc >= 0) & (cc < g)).reshape(len(robot), -1)
+    return np.where(inside, (rr * g + cc).reshape(len(robot), -1), robot[:, None]), inside
+
+
+def write_local(obs: dict[str, np.ndarray], s: EpisodeState, src: np.ndarray | slice, dst: np.ndarray | slice) -> None:
+    """Copy each robot's window of the grid rows ``dst`` of ``obs`` (already written) into
+    ``obs["local"]`` rows ``dst``; cells off the grid show wall."""
+    robot = s.robot[src]
+    rows = np.arange(len(obs["local"]))[dst]
+    cells, inside = window_cells(s.cfg, robot)
+    grid, local = grid_items(obs, s.width), items(obs["local"], s.width)
+    k = cells.shape[1]
+    out = (rows[:, None] * k + np.arange(k)).ravel()
+    local[out] = grid[(rows[:, None] * s.cfg.cells + cells).ravel()]
+    local[out[~inside.ravel()]] = s.view_items[1]
 
 
 def observe(s: EpisodeState, ids: np.ndarray) -> dict[str, np.ndarray] | np.ndarray:

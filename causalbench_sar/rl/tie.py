@@ -167,8 +167,8 @@ def _check(options: Mapping[str, Any]) -> None:
     for key in options:
         if key not in known:
             raise InputError(f"options: unknown train option {key!r}; expected some of {', '.join(sorted(known))}")
-    fields = {k: v for k, v in options.items() if k not in ("timesteps", "learner_params")}
-    spec = train_.RLSpec(**fields, learner_params=tuple(sorted(dict(options.get("learner_params") or {}).items())))
+    fields = {k: v for k, v in options.items() if k not in ("timesteps", "universe", "scenario")}
+    spec = train_.make_spec(options["universe"], options.get("scenario", "paper"), **fields)
     if spec.learner:
         learners.get(spec.learner, **dict(spec.learner_params))
     SearchAndRescueVecEnv(1, **spec.env_options())
@@ -393,9 +393,7 @@ def episode_strip(run_dir: str | Path, out: str | Path, frames: int = 20, seed: 
 
     run_dir = Path(run_dir)
     manifest = runs.read_manifest(run_dir)
-    raw = dict(manifest["spec"])
-    raw["learner_params"] = tuple(sorted((raw.get("learner_params") or {}).items()))
-    spec = train_.RLSpec(**raw)
+    spec = train_.RLSpec.from_dict(manifest["spec"])
     belief, _ = train_.build_belief(spec)
     env = SearchAndRescueEnv(render_mode="rgb_array", belief=belief, **spec.env_options())
     model = train_.A2C.load(run_dir / train_.MODEL, device="cpu")

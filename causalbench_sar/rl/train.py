@@ -93,6 +93,7 @@ class RLSpec:
     """
 
     universe: str
+    scenario: str = "paper"
     objects: int = 18
     agent: str = "oracle"
     learner: str | None = None
@@ -101,11 +102,14 @@ class RLSpec:
     envs: int = 64
     seed: int = 0
     random_room: bool = False
+    random_sides: bool = False
+    view_radius: int = 0
     immovable_penalty: float = 0.0
     grid_size: int = 20
     max_steps: int = 800
     observation: str | None = None
     show_features: bool = False
+    a2c: tuple[tuple[str, float], ...] = ()
     eval_every: int = 50_000
     eval_episodes: int = 32
     eval_deterministic: bool = False
@@ -131,6 +135,16 @@ class RLSpec:
             _int(f"--{name.replace('_', '-')}", getattr(self, name), low)
         if not 0 <= self.stop_mgr <= 1:
             raise InputError(f"--stop-mgr: expected a number in [0, 1], got {self.stop_mgr!r}")
+        for key, value in self.a2c:
+            if key not in A2C_PAPER:
+                raise InputError(f"a2c: unknown A2C setting {key!r}; expected some of {', '.join(A2C_PAPER)}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise InputError(f"a2c: {key} must be a number > 0, got {value!r}")
+
+    @property
+    def hyperparameters(self) -> dict[str, float]:
+        """A2C's settings: the paper's (``A2C_PAPER``) with this run's ``a2c`` overrides."""
+        return {**A2C_PAPER, **dict(self.a2c)}
 
     @property
     def observation_mode(self) -> str:
@@ -140,14 +154,41 @@ class RLSpec:
     def env_options(self) -> dict[str, Any]:
         """The options of ``SearchAndRescueVecEnv`` for this run."""
         return {"universe": self.universe, "num_objects": self.objects, "random_room": self.random_room,
+                "random_sides": self.random_sides, "view_radius": self.view_radius,
                 "immovable_penalty": self.immovable_penalty, "grid_size": self.grid_size,
                 "max_steps": self.max_steps, "observation": self.observation_mode}
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as JSON-able data (learner parameters as a dict)."""
+        """The spec as JSON-able data (learner parameters and A2C overrides as dicts)."""
         out = {k: getattr(self, k) for k in self.__dataclass_fields__}
         out["learner_params"] = dict(self.learner_params)
+        out["a2c"] = dict(self.a2c)
         return out
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any]) -> "RLSpec":
+        """The spec of ``to_dict`` (a run's manifest) back as an ``RLSpec``."""
+        fields = {k: v for k, v in raw.items() if k in cls.__dataclass_fields__}
+        for key in ("learner_params", "a2c"):
+            fields[key] = tuple(sorted(dict(fields.get(key) or {}).items()))
+        return cls(**fields)
+
+
+def make_spec(universe: str, scenario: str = "paper", **settings: Any) -> RLSpec:
+    """The run spec of ``settings`` on top of a scenario's defaults (``scenarios.SCENARIOS``):
+    a setting given as None takes the scenario's value, else ``RLSpec``'s default. Unknown
+    settings are a one-line InputError."""
+    from .scenarios import get as get_scenario
+
+    base = get_scenario(scenario).settings
+    known = set(RLSpec.__dataclass_fields__) - {"universe", "scenario"}
+    for key in settings:
+        if key not in known:
+            raise InputError(f"{key}: not an RL setting; expected some of {', '.join(sorted(known))}")
+    merged = {**base, **{k: v for k, v in settings.items() if v is not None}}
+    for key in ("learner_params", "a2c"):
+        merged[key] = tuple(sorted(dict(merged.get(key) or {}).items()))
+    return RLSpec(universe=universe, scenario=scenario, **merged)
 
 
 @dataclass
@@ -163,27 +204,37 @@ class RLResult:
 
 # -- policy pieces: a cheap extractor and a copy-free rollout buffer --------------------------------
 
+MAPS = ("grid", "local")
+"""Observation keys laid out as cells x channels (the allocentric grid and the camera's window)."""
+
+
 class GridExtractor(BaseFeaturesExtractor):
     """One shared ``hidden``-unit ReLU layer on the whole Dict observation, flattened:
-    ``relu((M * W_grid) grid + W_rest [goal_rel; actions] + b)``, the same as one linear layer on
-    the concatenation but without copying the grid into it. ``M`` is 0 on the grid channels in
-    ``blind`` and 1 elsewhere, so those channels reach neither the output nor the gradient."""
+    ``relu(sum_m (M * W_m) map_m + W_rest [goal_rel; actions] + b)`` over the maps (``grid``, and
+    ``local`` with a camera), the same as one linear layer on the concatenation but without
+    copying the grid into it. ``M`` is 0 on the map channels in ``blind`` and 1 elsewhere, so
+    those channels reach neither the output nor the gradient."""
 
     def __init__(self, observation_space: spaces.Dict, hidden: int = 64, blind: Sequence[int] = ()) -> None:
         super().__init__(observation_space, hidden)
-        self.rest = [k for k in observation_space.spaces if k != "grid"]
-        shape = observation_space["grid"].shape
-        self.grid = th.nn.Linear(int(np.prod(shape)), hidden)
+        self.maps = [k for k in MAPS if k in observation_space.spaces]
+        self.rest = [k for k in observation_space.spaces if k not in MAPS]
+        self.layers = th.nn.ModuleDict({k: th.nn.Linear(int(np.prod(observation_space[k].shape)), hidden,
+                                                        bias=k == "grid") for k in self.maps})
         self.other = th.nn.Linear(sum(int(np.prod(observation_space[k].shape)) for k in self.rest), hidden,
                                   bias=False)
-        mask = th.ones(shape)
-        mask[..., list(blind)] = 0.0
-        self.register_buffer("mask", mask.reshape(1, -1))
+        for k in self.maps:
+            mask = th.ones(observation_space[k].shape)
+            mask[..., list(blind)] = 0.0
+            self.register_buffer(f"mask_{k}", mask.reshape(1, -1))
 
     def forward(self, obs: dict[str, th.Tensor]) -> th.Tensor:
-        rest = th.cat([obs[k].flatten(1) for k in self.rest], dim=1)
-        grid = th.nn.functional.linear(obs["grid"].flatten(1), self.grid.weight * self.mask, self.grid.bias)
-        return th.relu(grid + self.other(rest))
+        out = self.other(th.cat([obs[k].flatten(1) for k in self.rest], dim=1))
+        for k in self.maps:
+            layer = self.layers[k]
+            out = out + th.nn.functional.linear(obs[k].flatten(1), layer.weight * getattr(self, f"mask_{k}"),
+                                                layer.bias)
+        return th.relu(out)
 
 
 class ReusedDictRolloutBuffer(DictRolloutBuffer):
@@ -226,9 +277,9 @@ class ReusedDictRolloutBuffer(DictRolloutBuffer):
 
 
 def make_model(spec: RLSpec, venv: SearchAndRescueVecEnv, seed: int) -> Any:
-    """A fresh A2C for ``venv``: the paper's hyperparameters, ``GridExtractor`` + ReLU/tanh heads
+    """A fresh A2C for ``venv``: the spec's hyperparameters, ``GridExtractor`` + ReLU/tanh heads
     for Dict observations, SB3's MlpPolicy for the paper modes' integer grid."""
-    hp = dict(A2C_PAPER)
+    hp = spec.hyperparameters
     kwargs: dict[str, Any] = {"n_steps": int(hp.pop("n_steps")), **hp}
     if isinstance(venv.observation_space, spaces.Dict):
         policy = "MultiInputPolicy"
@@ -254,10 +305,10 @@ def action_probs(policy: Any, obs: Any) -> np.ndarray:
         return th.softmax(policy.action_net(latent), dim=1).cpu().numpy()
 
 
-def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bool = False,
-             action_seed: int = EVAL_SEED0) -> dict[str, float]:
-    """Play one episode per seed with the policy, all sub-envs at once, and average its stats:
-    ``mgr`` (goal reached), ``mtt`` (steps / max_steps), ``mmi``, ``mii``.
+def play(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bool = False,
+         action_seed: int = EVAL_SEED0) -> dict[str, np.ndarray]:
+    """Play one episode per seed with the policy, all sub-envs at once, and return each
+    episode's stats (``EPISODE_KEYS``: goal reached, steps, movable and immovable interactions).
 
     The policy samples its actions, as the original's evaluation did (``deterministic=False``),
     by inverse CDF from a numpy stream seeded with ``action_seed`` (so an evaluation is a
@@ -280,24 +331,47 @@ def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bo
             for k in EPISODE_KEYS:
                 first[k][ids[new]] = stats[k][new]
             finished[ids] = True
-    return {"mgr": float(first["goal_reached"].mean()),
-            "mtt": float((first["steps"] / batch.cfg.max_steps).mean()),
-            "mmi": float(first["movable_interactions"].mean()),
-            "mii": float(first["immovable_interactions"].mean())}
+    return first
 
 
-def summarise_curve(curve: pd.DataFrame, target: float = 0.9) -> dict[str, Any]:
+def episode_scores(episodes: Mapping[str, np.ndarray], max_steps: int) -> dict[str, float]:
+    """The evaluation scores of played episodes (``play``): ``mgr`` (share reaching the goal),
+    ``mtt`` (mean steps / max_steps; a failed episode counts 1), ``mmi``, ``mii``."""
+    return {"mgr": float(episodes["goal_reached"].mean()),
+            "mtt": float((episodes["steps"] / max_steps).mean()),
+            "mmi": float(episodes["movable_interactions"].mean()),
+            "mii": float(episodes["immovable_interactions"].mean())}
+
+
+def evaluate(model: Any, batch: SARBatch, seeds: list[int], *, deterministic: bool = False,
+             action_seed: int = EVAL_SEED0) -> dict[str, float]:
+    """``episode_scores`` of one episode per seed played by the policy (``play``)."""
+    return episode_scores(play(model, batch, seeds, deterministic=deterministic, action_seed=action_seed),
+                          batch.cfg.max_steps)
+
+
+def summarise_curve(curve: pd.DataFrame, target: float = 0.9, budget: int | None = None) -> dict[str, Any]:
     """The outcome of a run from its curve: the final evaluation's MGR, MTT, MMI, MII, the best
-    MGR, the first evaluated timesteps with ``mgr >= target`` (NaN if never) and the timesteps run."""
+    MGR, the first evaluated timesteps and wall seconds with ``mgr >= target`` (NaN if never),
+    the timesteps run, and ``mgr_auc``, the area under the MGR learning curve over
+    ``[0, budget]`` divided by ``budget`` (trapezoids between evaluations; a run that stopped
+    early keeps its last MGR to the budget), in [0, 1]: 1 is MGR 1 from the start."""
+    keys = ("final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr", f"timesteps_to_{target:g}",
+            f"seconds_to_{target:g}", "mgr_auc")
     if curve.empty:
-        return {"final_mgr": math.nan, "final_mtt": math.nan, "final_mmi": math.nan, "final_mii": math.nan,
-                "best_mgr": math.nan, f"timesteps_to_{target:g}": math.nan, "timesteps": 0}
+        return {**dict.fromkeys(keys, math.nan), "timesteps": 0}
     last = curve.iloc[-1]
-    hit = curve.loc[curve["mgr"] >= target, "timesteps"]
-    return {"final_mgr": float(last["mgr"]), "final_mtt": float(last["mtt"]), "final_mmi": float(last["mmi"]),
-            "final_mii": float(last["mii"]), "best_mgr": float(curve["mgr"].max()),
-            f"timesteps_to_{target:g}": float(hit.iloc[0]) if len(hit) else math.nan,
-            "timesteps": int(last["timesteps"])}
+    hit = curve.loc[curve["mgr"] >= target]
+    ts, mgr = curve["timesteps"].to_numpy(float), curve["mgr"].to_numpy(float)
+    end = float(max(budget or 0, ts[-1]))
+    if end > ts[-1]:
+        ts, mgr = np.append(ts, end), np.append(mgr, mgr[-1])
+    auc = float(np.sum(np.diff(ts) * (mgr[1:] + mgr[:-1]) / 2) / end) if end > 0 else float(mgr[0])
+    return dict(zip(keys, (float(last["mgr"]), float(last["mtt"]), float(last["mmi"]), float(last["mii"]),
+                           float(curve["mgr"].max()),
+                           float(hit["timesteps"].iloc[0]) if len(hit) else math.nan,
+                           float(hit["seconds"].iloc[0]) if len(hit) else math.nan, auc)),
+                timesteps=int(last["timesteps"]))
 
 
 def load_curve(run_dir: str | Path) -> pd.DataFrame:
@@ -509,42 +583,30 @@ def build_belief(spec: RLSpec) -> tuple[Any, dict[str, Any]]:
     return None, {"belief": "prior 0.5" if spec.agent == "online" else "no belief channel"}
 
 
-def train(universe: str, *, run_dir: str | Path, objects: int = 18, agent: str = "oracle",
-          learner: str | None = None, learner_params: Mapping[str, Any] | None = None,
-          discovery_samples: int | None = None, timesteps: int = 200_000, envs: int = 64, seed: int = 0,
-          random_room: bool = False, immovable_penalty: float = 0.0, grid_size: int = 20, max_steps: int = 800,
-          observation: str | None = None, show_features: bool = False,
-          eval_every: int = 50_000, eval_episodes: int = 32, eval_deterministic: bool = False,
-          stop_mgr: float = 1.0, stop_after: int = 10,
-          online_every: int = 64, hidden: int = 64, threads: int = 1, progress: bool | None = None,
-          command: list[str] | None = None) -> RLResult:
+def train(universe: str, *, run_dir: str | Path, scenario: str = "paper", timesteps: int = 200_000,
+          threads: int = 1, progress: bool | None = None, command: list[str] | None = None,
+          **settings: Any) -> RLResult:
     """Train A2C for one agent in one world into ``run_dir`` (or resume it) and return its curve.
 
-    ``universe``: a spec ``NAME[:k=v,...]``; ``objects`` scattered objects; ``agent`` one of
-    ``AGENTS`` (``learner``/``learner_params`` for learned and online, ``discovery_samples`` for
-    learned); ``timesteps`` the budget; ``envs`` parallel sub-envs; ``seed`` the root of every
-    stream of the run (model, training episodes, discovery data); ``observation`` overrides the
-    agent's observation mode; ``eval_every``/``eval_episodes``/``stop_mgr``/``stop_after`` the
-    evaluation and early-stopping rule; ``online_every`` K episodes between online refits;
-    ``hidden`` the policy width; ``threads`` torch's intra-op threads (1 is fastest here).
-    Bad input is a one-line InputError before anything is written.
+    ``universe``: a spec ``NAME[:k=v,...]``; ``scenario`` a name in ``scenarios.SCENARIOS``
+    (``paper``: the paper's world and A2C; ``sar-camera``: camera, random sides, features shown),
+    whose settings ``settings`` override (any ``RLSpec`` field: ``agent``, ``objects``,
+    ``learner``/``learner_params`` for learned and online, ``discovery_samples`` for learned,
+    ``envs``, ``seed`` the root of every stream of the run, ``eval_every``, ``eval_episodes``,
+    ``stop_mgr``/``stop_after``, ``a2c`` overrides of the hyperparameters, ...; None keeps the
+    scenario's value). ``timesteps`` is the budget; ``threads`` torch's intra-op threads (1 is
+    fastest here). Bad input is a one-line InputError before anything is written.
     """
     _int("--timesteps", timesteps, 0)
     _int("--threads", threads, 1)
-    spec = RLSpec(universe=universe, objects=objects, agent=agent, learner=learner,
-                  learner_params=tuple(sorted(dict(learner_params or {}).items())),
-                  discovery_samples=discovery_samples, envs=envs, seed=seed, random_room=random_room,
-                  immovable_penalty=immovable_penalty, grid_size=grid_size, max_steps=max_steps,
-                  observation=observation, show_features=show_features, eval_every=eval_every,
-                  eval_episodes=eval_episodes, eval_deterministic=eval_deterministic, stop_mgr=stop_mgr,
-                  stop_after=stop_after,
-                  online_every=online_every, hidden=hidden)
+    spec = make_spec(universe, scenario, **settings)
+    agent = spec.agent
     if (spec.observation_mode == "full") == (agent == "none"):
         raise InputError(f"--observation {spec.observation_mode}: the {agent!r} agent needs "
                          + ("an observation without a belief channel" if agent == "none" else "the full observation"))
     belief, details = build_belief(spec)
-    venv = SearchAndRescueVecEnv(envs, belief=belief, **spec.env_options())
-    eval_env = SearchAndRescueVecEnv(eval_episodes, belief=belief, **spec.env_options())
+    venv = SearchAndRescueVecEnv(spec.envs, belief=belief, **spec.env_options())
+    eval_env = SearchAndRescueVecEnv(spec.eval_episodes, belief=belief, **spec.env_options())
     store = runs.RunStore(run_dir, KIND, spec.to_dict(), command=command,
                           details={"timesteps": timesteps, "env": _env_details(venv), **details})
     old_threads = th.get_num_threads()
@@ -593,7 +655,7 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
         store.close()
         raise
     curve = load_curve(run_dir)
-    summary = {**summarise_curve(curve), "stopped_early": spec.stop_after > 0 and run.hits >= spec.stop_after,
+    summary = {**summarise_curve(curve, budget=timesteps), "stopped_early": spec.stop_after > 0 and run.hits >= spec.stop_after,
                "seconds": float(curve["seconds"].max()), "fps": run.fps(int(model.num_timesteps))}
     store.finish(timesteps=int(model.num_timesteps), stopped_early=summary["stopped_early"])
     return RLResult(run_dir, curve, summary, {k: store.manifest.get(k) for k in ("belief", "discovery")})

@@ -1,0 +1,53 @@
+"""Named RL scenarios: the world, what the policy sees and the A2C budget settings, in one place.
+
+A scenario is a set of defaults for ``train.make_spec`` (any ``RLSpec`` field); a run's own
+settings override them. ``rl`` and ``tie`` default to ``sar-camera``; ``reproduce rl`` runs
+``paper``.
+
+* ``paper``: the paper's world as its code built it. Objects show only once bumped, the room's
+  sides are fixed (B, F, G, K movable), bumps are free, the policy is blind to the feature
+  channels, and A2C runs the paper's hyperparameters. Position alone says where to push, so
+  causal knowledge has little to add (see the README's RL section).
+* ``sar-camera``: a camera shows every object within radius 3 before it is touched, with its
+  features to every agent and its belief to the causal ones; each room side's object is drawn
+  per episode (its movability follows the universe's mechanism, one entrance always open);
+  a bump into an immovable object costs ``immovable_penalty``. The non-causal agent sees the
+  same features without the belief, so it must learn the features -> movability map by RL.
+  A2C takes more, smaller updates than the paper's (``a2c``) so that it learns within the
+  default ``tie`` budget, and evaluation uses 256 fixed episodes. How each value was chosen is
+  in the README's RL section.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scenario: what it is for (``description``) and its ``RLSpec`` defaults (``settings``)."""
+
+    description: str
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "paper": Scenario("The paper's world and A2C: objects revealed by bumping, fixed room sides, free bumps, "
+                      "features hidden from the policy."),
+    "sar-camera": Scenario(
+        "Camera of radius 3, room sides drawn per episode, a cost per immovable bump, features shown to every "
+        "agent and the belief to the causal ones; A2C with more, smaller updates; 256 evaluation episodes.",
+        {"view_radius": 3, "random_sides": True, "show_features": True, "immovable_penalty": 0.1,
+         "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
+         "eval_episodes": 256, "stop_after": 0}),
+}
+"""The registry of scenarios by name."""
+
+
+def get(name: str) -> Scenario:
+    """The scenario called ``name`` (one-line InputError naming the known ones otherwise)."""
+    if name not in SCENARIOS:
+        raise InputError(f"--scenario: expected one of {', '.join(SCENARIOS)}, got {name!r}")
+    return SCENARIOS[name]
