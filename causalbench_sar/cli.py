@@ -361,63 +361,101 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
     _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)")
 
 
-@app.command()
-def rl(universe: str = typer.Option("paper-2var-connected", "--universe", "-u", help="NAME[:k=v,...] with movability."),
+rl_app = typer.Typer(help="Train an A2C agent in the SAR env (no subcommand), or evaluate a trained one.")
+app.add_typer(rl_app, name="rl")
+ScenarioOpt = Annotated[str, typer.Option("--scenario", help="sar-camera (camera, random sides, features shown) "
+                                          "or paper (the paper's world and A2C).")]
+
+
+@rl_app.callback(invoke_without_command=True)
+def rl(ctx: typer.Context,
+       universe: Optional[str] = typer.Option(None, "--universe", "-u",
+                                              help="NAME[:k=v,...] with movability (default: the scenario's)."),
+       scenario: ScenarioOpt = "sar-camera",
        objects: int = typer.Option(18, "--objects", help="Scattered objects (the paper: 6, 12, 18)."),
        agent: str = typer.Option("oracle", "--agent", help="oracle, learned, online or none."),
        learner: Optional[str] = typer.Option(None, "--learner", "-l", help="Learner for learned/online agents."),
        discovery_samples: Optional[int] = typer.Option(None, "--discovery-samples", help="n for the learned agent."),
        timesteps: int = typer.Option(200_000, "--timesteps", help="Training budget."),
-       envs: int = typer.Option(64, "--envs", help="Parallel sub-envs."),
+       envs: Optional[int] = typer.Option(None, "--envs", help="Parallel sub-envs (default: the scenario's)."),
        seed: Seed = 0,
        random_room: bool = typer.Option(False, "--random-room", help="Place the room at random (Table III)."),
-       immovable_penalty: float = typer.Option(0.0, "--immovable-penalty", help="Reward per immovable bump (<= 0)."),
-       eval_every: int = typer.Option(50_000, "--eval-every", help="Timesteps between evaluations."),
+       immovable_penalty: Optional[float] = typer.Option(
+           None, "--immovable-penalty", help="Cost (>= 0) of each bump into an immovable object (default: the "
+           "scenario's)."),
+       eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Timesteps between evaluations."),
        run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where the model and curve go (resumes)."),
        ) -> None:
-    """Train A2C (the paper's hyperparameters) in the SAR env for one agent; store its learning curve."""
-    from .rl import train
+    """Train A2C in the SAR env for one agent and store its learning curve; `rl evaluate` replays a trained one."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from .rl import scenarios, train
 
     name, params = parse_spec(learner) if learner else (None, {})
-    result = train.train(universe, run_dir=_run_dir(run_dir, f"rl-{agent}"), objects=objects, agent=agent,
-                         learner=name, learner_params=params, discovery_samples=discovery_samples,
-                         timesteps=timesteps, envs=envs, seed=seed, random_room=random_room,
-                         immovable_penalty=immovable_penalty, eval_every=eval_every, command=sys.argv)
+    where = _run_dir(run_dir, f"rl-{agent}")
+    result = train.train(universe or scenarios.get(scenario).universe, scenario=scenario, run_dir=where,
+                         objects=objects, agent=agent, learner=name, learner_params=params,
+                         discovery_samples=discovery_samples, timesteps=timesteps, envs=envs, seed=seed,
+                         random_room=random_room, immovable_penalty=immovable_penalty, eval_every=eval_every,
+                         command=sys.argv)
     out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.summary.items()))
     out.print(f"stored in {result.run_dir}")
 
 
+@rl_app.command("evaluate")
+def rl_evaluate(run_dir: Path = typer.Argument(..., help="An RL run directory (rl, or a collection's runs/NAME)."),
+                belief: str = typer.Option("true", "--belief", help="true, uniform, inverted or shuffled."),
+                episodes: int = typer.Option(256, "--episodes", help="Fixed-seed evaluation episodes."),
+                as_json: AsJson = False) -> None:
+    """Evaluate a trained model with its movability belief replaced (the belief ablation)."""
+    from .rl import ablation
+
+    result = ablation.evaluate_run(run_dir, belief, episodes=episodes)
+    if as_json:
+        _emit(result)
+        return
+    out.print(f"{result['agent']} agent, belief {belief}, {episodes} episodes: "
+              + ", ".join(f"{k.upper()} {result[k]:.3f} [{result[k + '_low']:.3f}, {result[k + '_high']:.3f}]"
+                          for k in ("mgr", "mtt", "mmi", "mii")))
+
+
 @app.command()
-def tie(universe: str = typer.Option("paper-3var-one-parent", "--universe", "-u", help="NAME[:k=v,...]."),
+def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
+                                              help="NAME[:k=v,...] (default: the scenario's)."),
+        scenario: ScenarioOpt = "sar-camera",
         learner: str = typer.Option("notears-lasso:w_threshold=0.8,beta=0.01,max_iter=50", "--learner", "-l",
-                                    help="NAME[:k=v,...]."),
+                                    help="NAME[:k=v,...][,NAME...]: one or more learners."),
         samples: str = typer.Option("1,2,4,8,16", "--samples", help="Discovery sample sizes."),
-        seeds: int = typer.Option(3, "--seeds", help="A2C seeds per point."),
-        timesteps: int = typer.Option(500_000, "--timesteps", help="Training budget per run."),
+        seeds: int = typer.Option(5, "--seeds", help="A2C seeds per point."),
+        timesteps: Optional[int] = typer.Option(None, "--timesteps",
+                                                help="Training budget per run (default: the scenario's)."),
         objects: int = typer.Option(18, "--objects", help="Scattered objects."),
-        envs: int = typer.Option(64, "--envs", help="Parallel sub-envs per run."),
+        online: bool = typer.Option(False, "--online", help="Also train the online agent (first learner)."),
+        envs: Optional[int] = typer.Option(None, "--envs", help="Parallel sub-envs per run (default: the scenario's)."),
         jobs: Jobs = None,
         backend: Backend = "local",
         scheduler: Scheduler = None,
         run_dir: RunDir = None,
         ) -> None:
-    """Tie discovery quality to RL outcomes: A2C with beliefs from graphs learned on n samples."""
+    """Tie discovery quality to RL outcomes: A2C with beliefs from graphs learned on n samples, oracle and none as bounds."""
     from . import sweep
     from .rl import tie as tie_
 
-    name, params = parse_spec(learner)
+    learners_ = [parse_spec(text) for text in split_specs(learner)]
     where = _run_dir(run_dir, "tie")
-    tie_.tie(universe, name, learner_params=params, run_dir=where, samples=sweep.parse_range(samples),
-             seeds=seeds, timesteps=timesteps, objects=objects, envs=envs, backend=backend, jobs=jobs,
-             scheduler=scheduler, command=sys.argv)
+    tie_.tie(universe, learners_, run_dir=where, scenario=scenario, samples=sweep.parse_range(samples),
+             seeds=seeds, timesteps=timesteps, objects=objects, online=online,
+             options={"envs": envs} if envs is not None else None, backend=backend, jobs=jobs,
+             scheduler=scheduler, command=sys.argv, announce=lambda note: out.print(f"tie: {note}"))
     out.print(f"report: {where / 'report' / 'index.html'}")
 
 
 @reproduce_app.command("rl")
-def reproduce_rl(budget: str = typer.Option("small", "--budget", help="small or paper."),
+def reproduce_rl(budget: str = typer.Option("small", "--budget", help="small, medium (overnight) or paper (days; Dask)."),
                  run_dir: Path = typer.Option(Path("runs/reproduce-rl"), "--run-dir", help="Where results go (resumes)."),
                  jobs: Jobs = None,
-                 backend: Backend = "local",
+                 backend: Annotated[Optional[str], typer.Option("--backend", help=BACKEND_HELP + " Default: the "
+                                                                "budget's (dask for paper, else local).")] = None,
                  scheduler: Scheduler = None,
                  ) -> None:
     """Tables I-III: causal (oracle) and non-causal (none) agents at an affordable budget, beside the paper."""

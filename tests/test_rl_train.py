@@ -157,20 +157,31 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, change, match):
 
 
 @pytest.mark.slow
-def test_tie_writes_rows_and_a_report(tmp_path):
-    kwargs = dict(run_dir=tmp_path / "tie", samples=[1, 8], seeds=1, timesteps=800, objects=6, envs=4,
-                  eval_every=800, eval_episodes=2, options={"max_steps": 200}, backend="serial",
+def test_tie_writes_rows_checks_and_a_report(tmp_path):
+    kwargs = dict(run_dir=tmp_path / "tie", samples=[1, 8], seeds=2, timesteps=800, objects=6,
+                  options={"max_steps": 200, "envs": 4, "eval_every": 800, "eval_episodes": 16}, backend="serial",
                   progress=False)
-    rows = tie.tie("paper-2var-connected", "empty", **kwargs)
-    assert sorted(rows["cell"]) == ["learned-n1-s0", "learned-n8-s0", "none-s0", "oracle-s0"]
+    notes = []
+    rows = tie.tie("paper-2var-connected", [("empty", {})], announce=notes.append, **kwargs)
+    assert len(notes) == 1 and "8 A2C runs" in notes[0] and "min" in notes[0]
+    assert sorted(rows["cell"]) == sorted(f"{a}-s{k}" for a in ("learned-n1", "learned-n8", "none", "oracle")
+                                          for k in (0, 1))
     learned = rows[rows["agent"] == "learned"]
     assert (learned["shd"] == 1).all() and (rows.loc[rows["agent"] == "oracle", "shd"] == 0).all()
-    assert rows["final_mgr"].between(0, 1).all()
+    assert rows["final_mgr"].between(0, 1).all() and rows["mgr_auc"].between(0, 1).all()
+    # the belief ablation ran for every agent with a belief, on the run's evaluation episodes
+    with_belief = rows["agent"] != "none"
+    assert rows.loc[with_belief, "ablation_shuffled_mgr"].between(0, 1).all()
+    assert rows.loc[~with_belief, "ablation_true_mgr"].isna().all()
     html = (tmp_path / "tie" / "report" / "index.html").read_text()
-    for part in ("discovery quality", "Tables I", "episode.png", "outcome-vs-shd.png"):
+    # 800 timesteps teach nothing: the report says so before anything else
+    assert html.index("Checks") < html.index("RL outcome against discovery quality")
+    assert "Warning: 8 of 8 runs end within noise of their untrained policy" in html
+    assert "causal knowledge shows no measurable value" in html
+    for part in ("Tables I", "episode.png", "outcome-vs-shd.png", "Spearman"):
         assert part in html or (tmp_path / "tie" / "report" / part).exists()
     assert (tmp_path / "tie" / "report" / "episode.png").read_bytes()[:4] == b"\x89PNG"
-    again = tie.tie("paper-2var-connected", "empty", **kwargs)        # resumes: nothing to run
+    again = tie.tie("paper-2var-connected", [("empty", {})], **kwargs)        # resumes: nothing to run
     pd.testing.assert_frame_equal(again, rows)
     manifest = runs.read_manifest(tmp_path / "tie")
     assert manifest["history"][-1]["runs_run"] == 0
@@ -188,15 +199,15 @@ def test_reproduce_rl_tiny_budget(tmp_path):
 
 def test_collection_bad_input(tmp_path):
     with pytest.raises(InputError, match="samples"):
-        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", samples=[0])
+        tie.tie("paper-2var-connected", [("empty", {})], run_dir=tmp_path / "t", samples=[0])
     with pytest.raises(InputError, match="learner"):
-        tie.tie("paper-2var-connected", "nope", run_dir=tmp_path / "t")
+        tie.tie("paper-2var-connected", [("nope", {})], run_dir=tmp_path / "t")
     with pytest.raises(InputError, match="budget"):
         tie.reproduce_rl(tmp_path / "r", budget="huge")
     with pytest.raises(InputError, match="option"):
-        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", options={"colour": "red"})
+        tie.tie("paper-2var-connected", [("empty", {})], run_dir=tmp_path / "t", options={"colour": "red"})
     with pytest.raises(InputError, match="num_objects"):
-        tie.tie("paper-2var-connected", "empty", run_dir=tmp_path / "t", objects=999)
+        tie.tie("paper-2var-connected", [("empty", {})], run_dir=tmp_path / "t", objects=999)
     with pytest.raises(InputError, match="tables"):
         tie.reproduce_rl(tmp_path / "r", tables=["IV"])
     assert not (tmp_path / "t").exists() and not (tmp_path / "r").exists()

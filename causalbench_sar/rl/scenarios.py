@@ -27,18 +27,25 @@ from ..errors import InputError
 
 @dataclass(frozen=True)
 class Scenario:
-    """A scenario: what it is for (``description``) and its ``RLSpec`` defaults (``settings``)."""
+    """A scenario: what it is for (``description``), its default universe, and its ``RLSpec``
+    defaults (``settings``)."""
 
     description: str
+    universe: str
     settings: dict[str, Any] = field(default_factory=dict)
+    tie_timesteps: int = 500_000
+    rate: float = 6_000.0
+    """Measured timesteps per second of one run on one core here (evaluation included): the
+    basis of ``tie``'s time estimate."""
 
 
 SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("The paper's world and A2C: objects revealed by bumping, fixed room sides, free bumps, "
-                      "features hidden from the policy."),
+                      "features hidden from the policy.", "paper-2var-connected"),
     "sar-camera": Scenario(
         "Camera of radius 3, room sides drawn per episode, a cost per immovable bump, features shown to every "
         "agent and the belief to the causal ones; A2C with more, smaller updates; 256 evaluation episodes.",
+        "paper-3var-two-parents",
         {"view_radius": 3, "random_sides": True, "show_features": True, "immovable_penalty": 0.1,
          "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
          "eval_episodes": 256, "stop_after": 0}),

@@ -34,14 +34,15 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-from .. import executor, learners, report, runs
+from .. import executor, learners, report, runs, stats
 from ..errors import InputError
+from . import ablation, analysis, scenarios
 from . import train as train_
 from .vec_env import SearchAndRescueVecEnv
 
-TARGET_MGR = 0.9
-OUTCOMES = (("final_mgr", "final MGR (higher is better)"),
-            (f"timesteps_to_{TARGET_MGR:g}", f"timesteps to MGR >= {TARGET_MGR:g} (lower is better)"),
+TARGET_MGR = analysis.TARGET_MGR
+OUTCOMES = ((analysis.T_TARGET, f"timesteps to MGR >= {TARGET_MGR:g} (lower is better)"),
+            ("mgr_auc", "MGR learning-curve AUC (higher is better)"),
             ("final_mii", "final MII (lower is better)"))
 LABELS = {"oracle": "Causal (oracle)", "none": "Non-causal (none)", "learned": "Learned", "online": "Online"}
 
@@ -65,16 +66,22 @@ oracle agent, non-causal our none agent. The paper's MTT is "mean time taken to 
 (its code logs wall-clock seconds per episode); ours is episode steps / 800."""
 
 BUDGETS: dict[str, dict[str, Any]] = {
-    "small": {"timesteps": {"I": 1_000_000, "II": 1_000_000, "III": 1_000_000}, "seeds": 1},
-    "paper": {"timesteps": {"I": 8_000_000, "II": 8_000_000, "III": 200_000_000}, "seeds": 1},
+    "small": {"timesteps": {"I": 1_000_000, "II": 1_000_000, "III": 1_000_000}, "seeds": 1, "backend": "local"},
+    "medium": {"timesteps": {"I": 4_000_000, "II": 4_000_000, "III": 8_000_000}, "seeds": 2, "backend": "local"},
+    "paper": {"timesteps": {"I": 8_000_000, "II": 8_000_000, "III": 200_000_000}, "seeds": 1, "backend": "dask"},
 }
-"""Timesteps per run and seeds per scenario. ``paper`` is the paper's budget (8M timesteps, Table III
-up to 200M, early stopping at MGR 1 ten times): about 100M timesteps plus 400M for Table III, days
-here. ``small`` is what this 2-core machine affords: its 14 runs of 1M timesteps took 21 minutes
-(2 local workers, the machine shared with other jobs)."""
+"""Timesteps per run, seeds per scenario and the default backend. ``paper`` is the paper's budget
+(8M timesteps, Table III up to 200M, early stopping at MGR 1 ten times): about 100M timesteps plus
+400M for Table III, days here, so it runs on Dask (a LocalCluster unless ``--scheduler`` names one)
+and resumes run by run. ``medium`` reaches saturation in the paper's world (MGR 1 from about 4.5M
+timesteps in one run of Table II's scenario) overnight on 2 cores: 28 runs, 136M timesteps, at about
+8,000 timesteps/s per run. ``small`` is what a session affords: its 14 runs of 1M timesteps took 21
+minutes (2 local workers, the machine shared with other jobs)."""
 
-SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr",
-                   f"timesteps_to_{TARGET_MGR:g}", "timesteps", "stopped_early", "seconds", "fps"]
+SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr", f"timesteps_to_{TARGET_MGR:g}",
+                   f"seconds_to_{TARGET_MGR:g}", "mgr_auc", "initial_mgr", "timesteps", "stopped_early", "seconds",
+                   "fps"]
+ABLATION_COLUMNS = [f"ablation_{b}_{m}" for b in ablation.BELIEFS for m in ("mgr", "mtt", "mii")]
 
 
 @dataclass(frozen=True)
@@ -87,15 +94,23 @@ class RunTask:
     labels: dict[str, Any]
     options: dict[str, Any] = field(default_factory=dict)
     command: list[str] | None = None
+    ablate: bool = False
 
 
 def run_task(task: RunTask) -> dict[str, Any]:
     """Train one run (resuming it if its directory holds a checkpoint) and return its summary row:
-    the labels, ``summarise_curve`` of its curve, and for a learned agent the discovered graph's
-    scores (``shd``, ``shd_skeleton``, ``precision``, ``recall``) and parents."""
+    the labels, ``summarise_curve`` of its curve, for a learned agent the discovered graph's
+    scores (``shd``, ``shd_skeleton``, ``precision``, ``recall``) and parents, and with
+    ``ablate`` the trained model's MGR, MTT and MII under each replaced belief
+    (``ablation.BELIEFS``, on the run's evaluation episodes)."""
     result = train_.train(run_dir=task.run_dir, progress=False, command=task.command, **task.options)
     row: dict[str, Any] = {"cell": task.key, **task.labels, "run": Path(task.run_dir).name,
                            **{k: result.summary[k] for k in SUMMARY_COLUMNS}}
+    if task.ablate:
+        spec = train_.RLSpec.from_dict(runs.read_manifest(task.run_dir)["spec"])
+        for belief in ablation.BELIEFS:
+            scores = ablation.evaluate_run(task.run_dir, belief, episodes=spec.eval_episodes)
+            row.update({f"ablation_{belief}_{m}": scores[m] for m in ("mgr", "mtt", "mii")})
     found = result.details.get("discovery")
     if found:
         row.update({k: found["scores"][k] for k in ("shd", "shd_skeleton", "precision", "recall")})
@@ -181,46 +196,66 @@ def _samples(samples: Sequence[int]) -> list[int]:
     return sorted(out)
 
 
-def tie(universe: str, learner: str, *, run_dir: str | Path, samples: Sequence[int] = (1, 2, 4, 8, 16),
-        seeds: int = 3, timesteps: int = 500_000, objects: int = 18, learner_params: Mapping[str, Any] | None = None,
-        random_room: bool = False, envs: int = 64, eval_every: int = 50_000, eval_episodes: int = 32,
+LearnerSpec = tuple[str, Mapping[str, Any]]
+
+
+def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, run_dir: str | Path,
+        scenario: str = "sar-camera", samples: Sequence[int] = (1, 2, 4, 8, 16), seeds: int = 5,
+        timesteps: int | None = None, objects: int = 18, online: bool = False,
         options: Mapping[str, Any] | None = None, backend: str = "local", jobs: int | None = None,
         scheduler: Any = None, progress: bool | None = None, report: bool = True,
-        command: list[str] | None = None) -> pd.DataFrame:
-    """Train the learned agent for every discovery size in ``samples`` and seed in
-    ``range(seeds)``, and the oracle and none agents for every seed, into ``run_dir``; return one
-    row per run (agent, n, seed, SHD and scores of the learned graph, summary of the curve).
+        command: list[str] | None = None, announce: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Train the learned agent for every learner in ``learners_`` (name, parameters), discovery
+    size in ``samples`` and seed in ``range(seeds)``, and the oracle and none agents (and with
+    ``online`` the online agent, refitting with the first learner) for every seed, into
+    ``run_dir``; return one row per run (agent, learner, n, seed, SHD and scores of the learned
+    graph, the curve's summary, and for agents with a belief the belief ablation).
 
-    ``options``: more ``train`` arguments for every run (``max_steps``, ``immovable_penalty``,
-    ``hidden``, ``stop_after``, ...). With ``report`` the report is written to
-    ``run_dir/report/index.html``.
+    ``scenario`` gives the world and A2C defaults (and the universe when ``universe`` is None);
+    ``timesteps`` defaults to the scenario's ``tie_timesteps``; ``options`` more ``train``
+    settings for every run (``envs``, ``eval_every``, ``immovable_penalty``, ...).
+    ``announce`` receives the plan and its estimated wall time before anything runs. With
+    ``report`` the report is written to ``run_dir/report/index.html``.
     """
+    found = scenarios.get(scenario)
+    universe = universe or found.universe
+    learners_ = list(learners_) or [DEFAULT_LEARNER]
     samples = _samples(samples)
     command = list(sys.argv) if command is None else command
     train_._int("--seeds", seeds, 1)
-    train_._int("--timesteps", timesteps, 0)
-    params = dict(sorted(dict(learner_params or {}).items()))
-    common = {"random_room": random_room, "envs": envs, "eval_every": eval_every, "eval_episodes": eval_episodes,
-              **dict(options or {})}
-    spec = {"universe": universe, "learner": learner, "learner_params": params, "samples": samples,
-            "seeds": seeds, "timesteps": timesteps, "objects": objects, **common}
-    _check(_options(universe, objects, "learned", 0, timesteps, common, learner=learner, learner_params=params,
-                    discovery_samples=samples[0]))
+    timesteps = train_._int("--timesteps", found.tie_timesteps if timesteps is None else timesteps, 0)
+    common = {"scenario": scenario, **dict(options or {})}
+    names = [name for name, _ in learners_]
+    if len(set(names)) != len(names):
+        raise InputError(f"--learner: each learner once, got {', '.join(names)}")
+    spec = {"universe": universe, "scenario": scenario, "learners": [[n, dict(p)] for n, p in learners_],
+            "samples": samples, "seeds": seeds, "timesteps": timesteps, "objects": objects, "online": online,
+            **common}
     root = Path(run_dir)
+
+    def task(agent: str, k: int, key: str, learner: LearnerSpec | None = None, n: int | None = None) -> RunTask:
+        extra: dict[str, Any] = {}
+        if learner is not None:
+            extra = {"learner": learner[0], "learner_params": dict(sorted(dict(learner[1]).items()))}
+        if n is not None:
+            extra["discovery_samples"] = n
+        labels = {"agent": agent, "n": n, "seed": k, "objects": objects, "universe": universe,
+                  "learner": learner[0] if learner else None}
+        return RunTask(key, str(root / "runs" / key), labels, _options(universe, objects, agent, k, timesteps, common,
+                                                                     **extra), command, ablate=agent != "none")
+
     tasks = []
     for k in range(seeds):
-        for agent in ("oracle", "none"):
-            key = f"{agent}-s{k}"
-            tasks.append(RunTask(key, str(root / "runs" / key), {"agent": agent, "n": None, "seed": k,
-                                                                 "objects": objects, "universe": universe},
-                                 _options(universe, objects, agent, k, timesteps, common), command))
-        for n in samples:
-            key = f"learned-n{n}-s{k}"
-            tasks.append(RunTask(key, str(root / "runs" / key),
-                                 {"agent": "learned", "n": n, "seed": k, "objects": objects, "universe": universe,
-                                  "learner": learner},
-                                 _options(universe, objects, "learned", k, timesteps, common, learner=learner,
-                                          learner_params=params, discovery_samples=n), command))
+        tasks += [task("oracle", k, f"oracle-s{k}"), task("none", k, f"none-s{k}")]
+        if online:
+            tasks.append(task("online", k, f"online-s{k}", learners_[0]))
+        for lr in learners_:
+            prefix = "learned" if len(learners_) == 1 else f"learned-{lr[0]}"
+            tasks += [task("learned", k, f"{prefix}-n{n}-s{k}", lr, n) for n in samples]
+    for t in {t.options["agent"] + str(t.options.get("learner")): t for t in tasks}.values():
+        _check(t.options)
+    if announce is not None:
+        announce(plan_note(tasks, jobs, backend))
     rows = run_collection(root, "tie", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler,
                           progress=progress, command=command)
     if report:
@@ -228,13 +263,32 @@ def tie(universe: str, learner: str, *, run_dir: str | Path, samples: Sequence[i
     return rows
 
 
+DEFAULT_LEARNER: LearnerSpec = ("notears-lasso", {"w_threshold": 0.8, "beta": 0.01, "max_iter": 50})
+"""The paper's learner and settings (CausalNex ``from_pandas_lasso``, Figs 3-8)."""
+
+
+def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str) -> str:
+    """The plan in one line with its estimated wall time: timesteps over the measured rate of one
+    run of its scenario (``Scenario.rate``, timesteps per second with evaluation and ablation,
+    on one core of this 2-core machine) and the parallel workers."""
+    import os
+
+    workers = jobs or (os.cpu_count() or 1)
+    cost = sum(t.options["timesteps"] / scenarios.get(t.options.get("scenario", "paper")).rate for t in tasks)
+    where = f"{workers} local worker(s)" if backend != "dask" else "the Dask cluster's workers"
+    return (f"{len(tasks)} A2C runs, {sum(t.options['timesteps'] for t in tasks):,} timesteps in all; estimated "
+            f"{cost / min(workers, len(tasks)) / 60:.0f} min on {where}" + (" (at 2 workers)" if backend == "dask" else "")
+            + " (stored runs are skipped).")
+
+
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
                  seeds: int | None = None, timesteps: int | None = None, envs: int = 64, eval_every: int = 50_000,
-                 eval_episodes: int = 32, options: Mapping[str, Any] | None = None, backend: str = "local",
+                 eval_episodes: int = 32, options: Mapping[str, Any] | None = None, backend: str | None = None,
                  jobs: int | None = None, scheduler: Any = None, progress: bool | None = None, report: bool = True,
                  command: list[str] | None = None) -> pd.DataFrame:
-    """The scenarios of the paper's Tables I-III (causal = oracle, non-causal = none) at a budget
-    from ``BUDGETS`` (``timesteps``/``seeds`` override it), into ``run_dir``; one row per run.
+    """The scenarios of the paper's Tables I-III (causal = oracle, non-causal = none) in the paper's
+    world and A2C (scenario ``paper``) at a budget from ``BUDGETS`` (``timesteps``/``seeds``
+    override it; ``backend`` defaults to the budget's), into ``run_dir``; one row per run.
     ``options``: more ``train`` arguments for every run, as in ``tie``.
 
     With ``report`` the report (our numbers beside the paper's) is written to
@@ -246,11 +300,13 @@ def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence
     if unknown or not tables:
         raise InputError(f"--tables: expected some of {', '.join(PAPER_TABLES)}, got {list(tables)}")
     plan = BUDGETS[budget]
+    backend = backend or plan["backend"]
     command = list(sys.argv) if command is None else command
     seeds = train_._int("--seeds", plan["seeds"] if seeds is None else seeds, 1)
     per_table = {t: train_._int("--timesteps", plan["timesteps"][t] if timesteps is None else timesteps, 0)
                  for t in tables}
-    common = {"envs": envs, "eval_every": eval_every, "eval_episodes": eval_episodes, **dict(options or {})}
+    common = {"scenario": "paper", "envs": envs, "eval_every": eval_every, "eval_episodes": eval_episodes,
+              **dict(options or {})}
     _check(_options(PAPER_TABLES[tables[0]]["universe"], 18, "oracle", 0, 0, common))
     spec = {"budget": budget, "tables": list(tables), "seeds": seeds, "timesteps": per_table, **common}
     root = Path(run_dir)
@@ -305,44 +361,42 @@ def _label(row: Mapping[str, Any]) -> str:
     return LABELS[row["agent"]]
 
 
-def _with_budget(rows: pd.DataFrame) -> pd.DataFrame:
-    """Runs that never reached MGR >= 0.9 count as their timesteps run (censored at the budget)."""
-    col = f"timesteps_to_{TARGET_MGR:g}"
-    return rows.assign(**{col: rows[col].fillna(rows["timesteps"].astype(float))})
-
-
 def _bounds(ax: Any, rows: pd.DataFrame, metric: str) -> None:
     for agent, colour in (("oracle", "tab:green"), ("none", "tab:red")):
         vals = rows.loc[rows["agent"] == agent, metric].astype(float)
         if len(vals):
-            m, s = vals.mean(), vals.std(ddof=0)
-            ax.axhline(m, color=colour, ls="--", lw=1.4, label=LABELS[agent])
-            ax.axhspan(m - s, m + s, color=colour, alpha=0.12, lw=0)
+            m, lo, hi = stats.t_interval(vals)
+            ax.axhline(m, color=colour, ls="--", lw=1.4, label=f"{LABELS[agent]} (mean, 95% CI band)")
+            if math.isfinite(lo):
+                ax.axhspan(lo, hi, color=colour, alpha=0.12, lw=0)
 
 
 def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str) -> Figure:
-    """Final MGR, timesteps to MGR >= 0.9 and final MII of the learned runs against ``x`` (SHD or
-    n): each run a dot, mean over seeds with one-standard-deviation error bars; the oracle and
-    none agents as dashed lines with their standard-deviation bands."""
-    data = _with_budget(rows)
+    """Timesteps to MGR >= 0.9, MGR AUC and final MII of the learned runs against ``x`` (SHD or
+    n): each run a dot, the mean per ``x`` with its 95% t interval over runs; the oracle and
+    none agents as dashed lines with their 95% bands. Online runs (no fixed n) show on the SHD
+    axis only if they carry one."""
+    data = analysis.censored(rows)
     learned = data[data["agent"] == "learned"].dropna(subset=[x])
     with sns.axes_style(report.STYLE):
-        fig = Figure(figsize=(4.6 * len(OUTCOMES), 3.5))
+        fig = Figure(figsize=(4.6 * len(OUTCOMES), 3.6))
         axes = fig.subplots(1, len(OUTCOMES), squeeze=False)[0]
         for ax, (metric, title) in zip(axes, OUTCOMES):
             _bounds(ax, data, metric)
-            if len(learned):
-                ax.scatter(learned[x], learned[metric], s=14, color="tab:blue", alpha=0.45, lw=0)
-                g = learned.groupby(x)[metric].agg(["mean", "std"]).reset_index()
-                ax.errorbar(g[x], g["mean"], yerr=g["std"].fillna(0), color="tab:blue", marker="o", ms=4,
-                            capsize=3, label="Learned (mean ± sd over seeds)")
+            for (lname, part), colour in zip(learned.groupby(learned["learner"].fillna("–")), sns.color_palette()):
+                ax.scatter(part[x], part[metric], s=14, color=colour, alpha=0.45, lw=0)
+                g = part.groupby(x)[metric].apply(lambda v: stats.t_interval(v)).apply(pd.Series)
+                g.columns = ["mean", "low", "high"]
+                yerr = np.vstack([g["mean"] - g["low"], g["high"] - g["mean"]]).clip(min=0)
+                ax.errorbar(g.index, g["mean"], yerr=np.nan_to_num(yerr), color=colour, marker="o", ms=4, capsize=3,
+                            label=f"Learned, {lname} (mean, 95% CI)")
             ax.set_xlabel(xlabel)
             ax.set_title(title, fontsize=10)
             if x == "n":
                 ax.set_xscale("log", base=2)
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, -0.02))
-        fig.tight_layout(rect=(0, 0.1, 1, 1))
+        fig.tight_layout(rect=(0, 0.12, 1, 1))
     return fig
 
 
@@ -459,21 +513,26 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     sections: list[tuple[str, str]] = [("Run", _overview(kind, manifest, rows))]
     if kind == "tie":
         spec = manifest["spec"]
+        sections.insert(0, ("Checks: does causal knowledge pay here, and is the belief used?", checks_section(rows, spec)))
         sections.append(("RL outcome against discovery quality", "".join([
             _fig(outcome_figure(rows, "shd", "SHD of the learned graph"), out, "outcome-vs-shd",
-                        "RL outcomes against SHD", "Each dot is one learned-agent run; error bars one standard "
-                        "deviation over the runs with that SHD. Dashed: oracle and none agents (bands one sd over "
-                        "seeds). Runs that never reached MGR 0.9 count as their training budget."),
+                 "RL outcomes against SHD", "Each dot is one learned-agent run; error bars the 95% t interval over "
+                 "the runs with that SHD. Dashed: oracle and none agents (bands their 95% intervals over seeds). "
+                 "Runs that never reached MGR 0.9 count as their training budget."),
             _fig(outcome_figure(rows, "n", "discovery samples n"), out, "outcome-vs-n",
-                        "RL outcomes against discovery samples", "Mean over seeds with one-standard-deviation "
-                        "error bars; dashed lines and bands as above."),
+                 "RL outcomes against discovery samples", "Mean over seeds with 95% t intervals; dashed lines and "
+                 "bands as above."),
+            report.paragraphs(["Trend: Spearman's rho over the learned runs, with a 95% bootstrap interval over "
+                               "runs. A negative rho of SHD with timesteps to 0.9 (or a positive one with n and "
+                               "AUC) means better graphs learn faster."]),
+            report.table(analysis.trends(rows).drop(columns=["rho", "low", "high"], errors="ignore")),
             report.table(_tie_scores(rows))])))
         sections.append((f"Tables I–III layout ({spec['universe']}, {spec['objects']} objects)",
                          report.table(layout_table(rows))))
         if len(curves):
             sections.append(("Learning curves", _fig(curves_figure(curves, [("all agents", curves)]), out,
-                                                             "curves", "MGR against timesteps",
-                                                             "Evaluation MGR, mean over seeds.")))
+                                                     "curves", "MGR against timesteps",
+                                                     "Evaluation MGR, mean over seeds.")))
     else:
         for t in manifest["spec"]["tables"]:
             part = rows[rows["table"] == t]
@@ -496,13 +555,66 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
 
 
 def _tie_scores(rows: pd.DataFrame) -> pd.DataFrame:
-    """Per agent and n: runs, mean SHD of the learned graph, and mean outcomes."""
-    data = _with_budget(rows)
-    cols = ["shd", "final_mgr", f"timesteps_to_{TARGET_MGR:g}", "final_mii"]
-    g = data.groupby(["agent", data["n"].fillna(-1)], sort=False)
-    table = g[cols].mean().reset_index()
-    table.insert(2, "runs", g.size().values)
-    table["n"] = [math.nan if v < 0 else v for v in table["n"]]
-    hit = rows[f"timesteps_to_{TARGET_MGR:g}"].notna().groupby([rows["agent"], rows["n"].fillna(-1)], sort=False)
-    table[f"reached {TARGET_MGR:g}"] = hit.sum().astype(int).values
+    """Per agent, learner and n: runs, mean SHD, runs that reached MGR 0.9, and each outcome's
+    mean with its 95% interval over seeds."""
+    table = analysis.by_group(rows)
+    for col in [c for c, _ in OUTCOMES]:
+        table[col] = [analysis._ci(m, lo, hi) for m, lo, hi in zip(table[col], table[col + "_low"],
+                                                                   table[col + "_high"])]
+        table = table.drop(columns=[col + "_low", col + "_high"])
+    hit = rows[analysis.T_TARGET].notna().groupby([rows["agent"], rows["n"].fillna(-1)], sort=False).sum()
+    table[f"reached {TARGET_MGR:g}"] = [int(hit.get((a, -1 if not math.isfinite(n) else n), 0))
+                                        for a, n in zip(table["agent"], table["n"].astype(float))]
     return table
+
+
+def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
+    """The built-in checks, in plain words first: the value of causal knowledge (oracle against
+    none, paired over seeds), the learning-time reduction in the paper's form, the belief
+    ablation of the trained oracle, and the runs that learned nothing measurable."""
+    value = analysis.causal_value(rows)
+    lines: list[str] = []
+    headline = value[value["column"].isin([analysis.T_TARGET, "mgr_auc"])] if len(value) else value
+    pays = bool(len(headline)) and (headline["verdict"] == "oracle better").any()
+    if not pays:
+        lines.append("<strong>In this scenario causal knowledge shows no measurable value, so SHD cannot tie to "
+                     "outcome here</strong>: the oracle does not beat the none agent on timesteps to MGR 0.9 or "
+                     "on MGR AUC (95% intervals of the paired differences over seeds include 0 or favour none).")
+    else:
+        won = ", ".join(headline.loc[headline["verdict"] == "oracle better", "outcome"])
+        lines.append(f"<strong>Causal knowledge pays here</strong>: the oracle beats the none agent on {won} "
+                     "(the 95% interval of the paired difference over seeds excludes 0).")
+    red = analysis.time_reduction(rows)
+    if math.isfinite(red[0]):
+        lines.append(f"Learning-time reduction (the paper's headline form, 'over 24.5%'): the oracle reaches MGR "
+                     f"{TARGET_MGR:g} in {100 * red[0]:.1f}% fewer timesteps than none"
+                     + (f" (95% CI {100 * red[1]:.1f}% to {100 * red[2]:.1f}%)" if math.isfinite(red[1]) else "")
+                     + ", censored runs counted at their budget.")
+    abl = analysis.ablation(rows)
+    if len(abl):
+        worse = abl.loc[abl.get("verdict", pd.Series(dtype=str)) == "worse than true", "belief"].tolist()
+        lines.append("Belief ablation: the trained oracle does worse with its belief "
+                     + (" or ".join(worse) + " than with the true one, so <strong>the policy uses its belief"
+                        "</strong>." if worse else "replaced by any other, so <strong>the policy does not measurably "
+                        "use its belief</strong>."))
+    flat = analysis.no_signal(rows, int(spec.get("eval_episodes") or _eval_episodes(spec)))
+    if len(flat):
+        lines.append(f"<strong>Warning: {len(flat)} of {len(rows)} runs end within noise of their untrained "
+                     f"policy</strong> (final MGR not significantly above the MGR at 0 timesteps): "
+                     + ", ".join(flat["cell"].astype(str)) + ". Their outcomes say nothing about discovery "
+                     "quality; train longer.")
+    body = report.paragraphs(lines)
+    if len(value):
+        body += report.table(value.drop(columns=["column", "diff", "low", "high"]))
+    if len(abl):
+        body += report.paragraphs([f"The trained oracle on the {_eval_episodes(spec)} evaluation episodes with its "
+                                   "belief replaced (true; uniform 0.5; inverted 1 - p; shuffled: each object type "
+                                   "shows the next type's belief); mean over seeds with 95% t intervals. "
+                                   "`causalbench rl evaluate RUN --belief B` gives one run."])
+        body += report.table(abl)
+    return body
+
+
+def _eval_episodes(spec: Mapping[str, Any]) -> int:
+    return int(spec.get("eval_episodes") or scenarios.get(spec.get("scenario", "paper")).settings.get(
+        "eval_episodes", train_.RLSpec.eval_episodes))

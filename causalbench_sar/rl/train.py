@@ -355,9 +355,10 @@ def summarise_curve(curve: pd.DataFrame, target: float = 0.9, budget: int | None
     MGR, the first evaluated timesteps and wall seconds with ``mgr >= target`` (NaN if never),
     the timesteps run, and ``mgr_auc``, the area under the MGR learning curve over
     ``[0, budget]`` divided by ``budget`` (trapezoids between evaluations; a run that stopped
-    early keeps its last MGR to the budget), in [0, 1]: 1 is MGR 1 from the start."""
+    early keeps its last MGR to the budget), in [0, 1]: 1 is MGR 1 from the start; and
+    ``initial_mgr``, the untrained policy's MGR (the evaluation at 0; NaN if not stored)."""
     keys = ("final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr", f"timesteps_to_{target:g}",
-            f"seconds_to_{target:g}", "mgr_auc")
+            f"seconds_to_{target:g}", "mgr_auc", "initial_mgr")
     if curve.empty:
         return {**dict.fromkeys(keys, math.nan), "timesteps": 0}
     last = curve.iloc[-1]
@@ -370,7 +371,8 @@ def summarise_curve(curve: pd.DataFrame, target: float = 0.9, budget: int | None
     return dict(zip(keys, (float(last["mgr"]), float(last["mtt"]), float(last["mmi"]), float(last["mii"]),
                            float(curve["mgr"].max()),
                            float(hit["timesteps"].iloc[0]) if len(hit) else math.nan,
-                           float(hit["seconds"].iloc[0]) if len(hit) else math.nan, auc)),
+                           float(hit["seconds"].iloc[0]) if len(hit) else math.nan, auc,
+                           float(curve["mgr"].iloc[0]) if curve["timesteps"].iloc[0] == 0 else math.nan)),
                 timesteps=int(last["timesteps"]))
 
 

@@ -1,0 +1,151 @@
+"""The statistics of an RL collection (``tie``): does causal knowledge pay, is the belief used,
+did anything learn, and how the outcome follows discovery quality.
+
+Every interval is over training seeds (one run per agent and seed; seed k gives every agent the
+same A2C seed, training episodes and evaluation episodes, so agent differences are paired by
+seed): Student's t for means and paired differences (``stats``), a percentile bootstrap over
+runs for Spearman's rho. Timesteps (and seconds) to MGR >= 0.9 of a run that never got there
+count as its budget (censored), which understates the gap to an agent that does get there.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sps
+
+from .. import stats
+from .ablation import BELIEFS
+
+TARGET_MGR = 0.9
+T_TARGET, S_TARGET = f"timesteps_to_{TARGET_MGR:g}", f"seconds_to_{TARGET_MGR:g}"
+VALUE_OUTCOMES: tuple[tuple[str, str, int], ...] = (
+    (T_TARGET, f"timesteps to MGR >= {TARGET_MGR:g}", -1), (S_TARGET, f"wall seconds to MGR >= {TARGET_MGR:g}", -1),
+    ("mgr_auc", "MGR learning-curve AUC (normalised)", 1), ("final_mgr", "final MGR", 1),
+    ("final_mtt", "final MTT", -1), ("final_mii", "final MII", -1))
+"""(column, label, sign): sign +1 where higher is better, -1 where lower is better."""
+
+
+def censored(rows: pd.DataFrame) -> pd.DataFrame:
+    """Rows with timesteps and seconds to the target filled with the run's budget where never reached."""
+    out = rows.copy()
+    out[T_TARGET] = out[T_TARGET].astype(float).fillna(out["timesteps"].astype(float))
+    if S_TARGET in out:
+        out[S_TARGET] = out[S_TARGET].astype(float).fillna(out["seconds"].astype(float))
+    return out
+
+
+def _by_seed(rows: pd.DataFrame, agent: str, column: str) -> pd.Series:
+    part = rows[rows["agent"] == agent]
+    return part.groupby("seed")[column].mean()
+
+
+def _ci(mean: float, lo: float, hi: float, digits: int = 3) -> str:
+    if not math.isfinite(mean):
+        return "–"
+    if not math.isfinite(lo):
+        return f"{mean:.{digits}g}"
+    return f"{mean:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+
+
+def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> pd.DataFrame:
+    """Agent ``a`` against ``b`` on each outcome: means with 95% t intervals over seeds, the
+    paired difference ``a - b`` with its interval, and whether ``a`` is significantly better
+    (the interval excludes 0 on the better side), worse, or neither."""
+    data = censored(rows)
+    out = []
+    for column, label, sign in VALUE_OUTCOMES:
+        if column not in data:
+            continue
+        xa, xb = _by_seed(data, a, column), _by_seed(data, b, column)
+        common = xa.index.intersection(xb.index)
+        diff = stats.paired_difference(xa[common].to_numpy(), xb[common].to_numpy())
+        verdict = "no significant difference"
+        if math.isfinite(diff[1]) and (diff[1] > 0 or diff[2] < 0):
+            better = (diff[1] > 0) == (sign > 0)
+            verdict = f"{a} better" if better else f"{a} worse"
+        out.append({"outcome": label, a: _ci(*stats.t_interval(xa)), b: _ci(*stats.t_interval(xb)),
+                    f"{a} - {b}": _ci(*diff), "seeds": len(common), "verdict": verdict,
+                    "column": column, "diff": diff[0], "low": diff[1], "high": diff[2]})
+    return pd.DataFrame(out)
+
+
+def time_reduction(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> tuple[float, float, float]:
+    """The paper's headline form: the learning-time reduction ``1 - T_a / T_b`` in timesteps to
+    MGR >= 0.9, per seed, with its t interval over seeds (as a fraction)."""
+    data = censored(rows)
+    ta, tb = _by_seed(data, a, T_TARGET), _by_seed(data, b, T_TARGET)
+    common = ta.index.intersection(tb.index)
+    tb_ = tb[common].replace(0, np.nan)
+    return stats.t_interval((1 - ta[common] / tb_).to_numpy())
+
+
+def ablation(rows: pd.DataFrame, agent: str = "oracle") -> pd.DataFrame:
+    """The trained ``agent`` under each replaced belief (``ablation_<belief>_mgr``/``_mii``
+    columns): mean MGR and MII with t intervals over seeds, and the paired MGR difference from
+    ``true`` with its interval and verdict."""
+    part = rows[rows["agent"] == agent]
+    if part.empty or "ablation_true_mgr" not in part:
+        return pd.DataFrame()
+    true = part["ablation_true_mgr"].astype(float).to_numpy()
+    out = []
+    for belief in BELIEFS:
+        mgr = part[f"ablation_{belief}_mgr"].astype(float).to_numpy()
+        rec = {"belief": belief, "MGR": _ci(*stats.t_interval(mgr)),
+               "MII": _ci(*stats.t_interval(part[f"ablation_{belief}_mii"].astype(float)))}
+        if belief != "true":
+            d = stats.paired_difference(mgr, true)
+            rec["MGR - MGR(true)"] = _ci(*d)
+            rec["verdict"] = ("worse than true" if d[2] < 0 else "better than true" if d[1] > 0
+                              else "no significant difference") if math.isfinite(d[1]) else "–"
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def no_signal(rows: pd.DataFrame, episodes: int, level: float = 0.95) -> pd.DataFrame:
+    """Runs whose final MGR is within noise of their untrained policy's (the evaluation at 0):
+    a two-proportion z test over ``episodes`` evaluation episodes each does not reject equality
+    at ``level``, or the final MGR is below the initial one."""
+    if "initial_mgr" not in rows:
+        return rows.iloc[:0]
+    p0, p1 = rows["initial_mgr"].astype(float), rows["final_mgr"].astype(float)
+    pooled = (p0 + p1) / 2
+    se = np.sqrt(np.maximum(pooled * (1 - pooled), 1e-12) * 2 / episodes)
+    z = (p1 - p0) / se
+    flat = z < sps.norm.ppf((1 + level) / 2)
+    return rows.loc[flat, ["cell", "agent", "n", "seed", "initial_mgr", "final_mgr"]]
+
+
+def trends(rows: pd.DataFrame) -> pd.DataFrame:
+    """Spearman's rho of the learned runs' outcomes against their graph's SHD and against the
+    discovery sample size n, with 95% bootstrap intervals over runs."""
+    learned = censored(rows[rows["agent"] == "learned"])
+    out = []
+    for x, xl in (("shd", "SHD of the learned graph"), ("n", "discovery samples n")):
+        for y, yl, _ in VALUE_OUTCOMES:
+            if y in (T_TARGET, "mgr_auc", "final_mii") and x in learned and y in learned:
+                rho = stats.spearman(learned[x].astype(float), learned[y].astype(float))
+                out.append({"x": xl, "outcome": yl, "Spearman rho": _ci(*rho, digits=2), "runs": len(learned),
+                            "rho": rho[0], "low": rho[1], "high": rho[2]})
+    return pd.DataFrame(out)
+
+
+def by_group(rows: pd.DataFrame, columns: Sequence[str] = (T_TARGET, "mgr_auc", "final_mii")) -> pd.DataFrame:
+    """Per agent, learner and n: runs, mean SHD, and each outcome's mean with its t interval."""
+    data = censored(rows)
+    keys = ["agent", data["learner"].fillna("–") if "learner" in data else None, data["n"].fillna(-1)]
+    keys = [k for k in keys if k is not None]
+    out: list[dict[str, Any]] = []
+    for key, g in data.groupby(keys, sort=False):
+        rec = dict(zip(["agent", "learner", "n"][:len(key)], key))
+        rec["n"] = math.nan if rec.get("n", -1) < 0 else rec["n"]
+        rec["runs"] = len(g)
+        rec["mean SHD"] = g["shd"].astype(float).mean() if "shd" in g else math.nan
+        for col in columns:
+            m, lo, hi = stats.t_interval(g[col].astype(float))
+            rec[col], rec[col + "_low"], rec[col + "_high"] = m, lo, hi
+        out.append(rec)
+    return pd.DataFrame(out)
