@@ -1,0 +1,146 @@
+"""The belief ablation (``rl evaluate``), the statistics of a collection, and the RL CLI."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalbench_sar import stats
+from causalbench_sar.errors import InputError
+from causalbench_sar.rl import ablation, analysis, train
+from causalbench_sar.rl.env import build_pool
+from support import run_cli
+
+SMALL = dict(objects=4, max_steps=60, envs=4, eval_every=400, eval_episodes=8, progress=False)
+
+
+@pytest.fixture(scope="module")
+def oracle_run(tmp_path_factory):
+    where = tmp_path_factory.mktemp("abl") / "oracle"
+    train.train("paper-3var-two-parents", scenario="sar-camera", agent="oracle", timesteps=400, run_dir=where, **SMALL)
+    return where
+
+
+def test_replaced_beliefs_are_what_they_say():
+    pool = build_pool("paper-3var-two-parents", 64, 0)
+    p = pool.movable.astype(float)                       # the true AND belief per pool row
+    shuffled = ablation.BELIEFS["shuffled"](pool, p)
+    table = np.zeros(4)
+    table[pool.types] = p
+    assert np.array_equal(shuffled, np.roll(table, -1)[pool.types])      # type t shows type t+1's belief
+    assert not np.array_equal(shuffled, p)
+    assert np.array_equal(ablation.BELIEFS["inverted"](pool, p), 1 - p)
+    assert np.all(ablation.BELIEFS["uniform"](pool, p) == 0.5)
+
+
+def test_evaluate_run_replaces_the_belief_channel(oracle_run, monkeypatch):
+    shown = []
+    play = train.play
+
+    def spy(model, batch, seeds, **kw):
+        out = play(model, batch, seeds, **kw)
+        s = batch.state                                      # each object slot's belief and movability
+        shown.append((s.views[:, 6:, -1].copy(), s.movable.copy()))
+        return out
+
+    monkeypatch.setattr(train, "play", spy)
+    true = ablation.evaluate_run(oracle_run, "true", episodes=16)
+    inverted = ablation.evaluate_run(oracle_run, "inverted", episodes=16)
+    (p_true, movable), (p_inv, movable_again) = shown
+    assert np.array_equal(p_true, movable.astype(np.float32))          # the oracle's belief is the truth
+    assert np.array_equal(p_inv, 1 - movable_again.astype(np.float32))
+    for res in (true, inverted):
+        assert 0 <= res["mgr_low"] <= res["mgr"] <= res["mgr_high"] <= 1 and res["episodes"] == 16
+
+
+def test_evaluate_run_rejects_what_it_cannot_do(tmp_path, oracle_run):
+    with pytest.raises(InputError, match="--belief"):
+        ablation.evaluate_run(oracle_run, "psychic")
+    with pytest.raises(InputError, match="not a run directory"):
+        ablation.evaluate_run(tmp_path)
+    none = tmp_path / "none"
+    train.train("paper-3var-two-parents", scenario="sar-camera", agent="none", timesteps=0, run_dir=none, **SMALL)
+    with pytest.raises(InputError, match="no belief channel"):
+        ablation.evaluate_run(none, "uniform")
+
+
+def test_rl_evaluate_cli(oracle_run):
+    res = run_cli("rl", "evaluate", str(oracle_run), "--belief", "shuffled", "--episodes", "8", "--json")
+    assert res.returncode == 0, res.stderr
+    got = json.loads(res.stdout)
+    assert got["belief"] == "shuffled" and got["episodes"] == 8 and 0 <= got["mgr"] <= 1
+    res = run_cli("rl", "evaluate", str(oracle_run), "--belief", "nope")
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--belief" in res.stderr
+
+
+def test_scenario_defaults_and_overrides():
+    camera = train.make_spec("paper-3var-two-parents", "sar-camera")
+    assert camera.view_radius == 3 and camera.random_sides and camera.show_features and camera.eval_episodes == 256
+    assert camera.hyperparameters["n_steps"] == 16 and camera.hyperparameters["gamma"] == 0.995
+    mine = train.make_spec("paper-3var-two-parents", "sar-camera", envs=8, immovable_penalty=None)
+    assert mine.envs == 8 and mine.immovable_penalty == camera.immovable_penalty
+    paper = train.make_spec("paper-2var-connected")
+    assert paper.view_radius == 0 and not paper.random_sides and paper.hyperparameters == train.A2C_PAPER
+    with pytest.raises(InputError, match="scenario"):
+        train.make_spec("paper-2var-connected", "moon")
+    with pytest.raises(InputError, match="colour"):
+        train.make_spec("paper-2var-connected", colour="red")
+    with pytest.raises(InputError, match="a2c"):
+        train.make_spec("paper-2var-connected", a2c={"n_steps": -1})
+
+
+def test_summary_auc_and_time_to_target():
+    curve = pd.DataFrame({"timesteps": [0, 100, 200], "mgr": [0.0, 1.0, 1.0], "mtt": 0.5, "mmi": 1.0, "mii": 2.0,
+                          "seconds": [0.0, 5.0, 9.0]})
+    s = train.summarise_curve(curve, budget=400)
+    assert s["mgr_auc"] == pytest.approx((50 + 100 + 200) / 400)      # last MGR carried to the budget
+    assert s["timesteps_to_0.9"] == 100 and s["seconds_to_0.9"] == 5.0 and s["initial_mgr"] == 0.0
+
+
+def _rows(oracle_t90, none_t90):
+    rows = [{"cell": f"{a}-s{k}", "agent": a, "n": np.nan, "seed": k, "timesteps": 1000, "seconds": 10.0,
+             "timesteps_to_0.9": t, "seconds_to_0.9": t / 100, "mgr_auc": 1 - t / 1000, "final_mgr": 0.9,
+             "final_mtt": 0.2, "final_mii": 3.0, "initial_mgr": 0.2}
+            for a, ts in (("oracle", oracle_t90), ("none", none_t90)) for k, t in enumerate(ts)]
+    return pd.DataFrame(rows)
+
+
+def test_causal_value_is_paired_by_seed():
+    # the none agent is slower by 100 +- 10 on every seed, though seeds differ by hundreds
+    rows = _rows([200, 500, 300, 700, 400], [310, 590, 410, 800, 505])
+    v = analysis.causal_value(rows).set_index("column")
+    assert v.loc["timesteps_to_0.9", "verdict"] == "oracle better"
+    assert v.loc["timesteps_to_0.9", "high"] < 0 and v.loc["final_mgr", "verdict"] == "no significant difference"
+    red = analysis.time_reduction(rows)
+    assert 0.1 < red[0] < 0.4 and red[1] > 0
+    tied = analysis.causal_value(_rows([200, 500, 300, 700, 400], [210, 480, 320, 690, 400])).set_index("column")
+    assert tied.loc["timesteps_to_0.9", "verdict"] == "no significant difference"
+
+
+def test_never_reached_counts_as_the_budget():
+    rows = _rows([200, 300], [np.nan, np.nan])
+    assert (analysis.censored(rows).loc[rows["agent"] == "none", "timesteps_to_0.9"] == 1000).all()
+
+
+def test_no_signal_flags_runs_within_noise():
+    rows = _rows([200, 300], [400, 500]).assign(final_mgr=[0.9, 0.25, 0.9, 0.1])
+    flagged = analysis.no_signal(rows, episodes=256)
+    assert list(flagged["cell"]) == ["oracle-s1", "none-s1"]
+
+
+def test_t_interval_holds_its_level():
+    rng = np.random.default_rng(0)
+    covered = np.mean([(lambda m, lo, hi: lo <= 0 <= hi)(*stats.t_interval(rng.normal(0, 1, 5)))
+                       for _ in range(2000)])
+    assert 0.93 < covered < 0.97
+    p, lo, hi = stats.proportion_interval(256, 256)
+    assert p == 1 and hi == pytest.approx(1) and lo < 0.99
+
+
+def test_spearman_interval():
+    x = np.arange(20.0)
+    rho, lo, hi = stats.spearman(x, -x + np.random.default_rng(0).normal(0, 3, 20))
+    assert rho < -0.7 and lo < rho < hi < 0
+    assert np.isnan(stats.spearman([1, 1, 1], [1, 2, 3])[0])
