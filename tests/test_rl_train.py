@@ -211,3 +211,18 @@ def test_collection_bad_input(tmp_path):
     with pytest.raises(InputError, match="tables"):
         tie.reproduce_rl(tmp_path / "r", tables=["IV"])
     assert not (tmp_path / "t").exists() and not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_tie_gives_the_same_rows_on_dask(tmp_path):
+    kwargs = dict(samples=[2], seeds=1, timesteps=600, objects=4, online=True,
+                  options={"max_steps": 80, "envs": 2, "eval_every": 300, "eval_episodes": 4, "online_every": 2},
+                  progress=False, report=False)
+    serial = tie.tie("paper-3var-one-parent", [("notears-lasso", {"w_threshold": 0.3})], run_dir=tmp_path / "s",
+                     backend="serial", **kwargs)
+    dask = tie.tie("paper-3var-one-parent", [("notears-lasso", {"w_threshold": 0.3})], run_dir=tmp_path / "d",
+                   backend="dask", jobs=2, **kwargs)
+    timing = ["seconds", "fps", "seconds_to_0.9"]
+    key = serial.drop(columns=timing).sort_values("cell").reset_index(drop=True)
+    assert "online-s0" in set(key["cell"]) and key.loc[key["cell"] == "online-s0", "shd"].notna().all()
+    pd.testing.assert_frame_equal(key, dask.drop(columns=timing).sort_values("cell").reset_index(drop=True))

@@ -62,13 +62,24 @@ def load_run(run_dir: str | Path) -> tuple[train_.RLSpec, Any, Any]:
         raise InputError(f"{run_dir}: no trained model ({train_.MODEL}) yet")
     spec = train_.RLSpec.from_dict(manifest["spec"])
     belief, _ = train_.build_belief(spec)
-    if spec.agent == "online" and (run_dir / train_.MIND).exists():
-        mind = mind_.DigitalMind(*mind_.feature_names(spec.universe), learner=spec.learner,
-                                 learner_params=dict(spec.learner_params))
-        mind.restore(run_dir / train_.MIND)
-        belief = mind.fit()
+    mind = restored_mind(run_dir, spec)
+    if mind is not None:
+        belief = mind.belief_
     model = train_.A2C.load(run_dir / train_.MODEL, device="cpu")
     return spec, model, belief
+
+
+def restored_mind(run_dir: str | Path, spec: train_.RLSpec) -> mind_.DigitalMind | None:
+    """An online run's digital mind refitted on its saved interaction record (its last belief
+    and learned graph); None for other agents or before the first checkpoint."""
+    path = Path(run_dir) / train_.MIND
+    if spec.agent != "online" or not path.exists():
+        return None
+    mind = mind_.DigitalMind(*mind_.feature_names(spec.universe), learner=spec.learner,
+                             learner_params=dict(spec.learner_params))
+    mind.restore(path)
+    mind.fit()
+    return mind
 
 
 def evaluate_run(run_dir: str | Path, belief: str = "true", *, episodes: int = 256,

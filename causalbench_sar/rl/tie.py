@@ -34,7 +34,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
 
-from .. import executor, learners, report, runs, stats
+from .. import executor, learners, metrics, report, runs, stats, universes
 from ..errors import InputError
 from . import ablation, analysis, scenarios
 from . import train as train_
@@ -67,15 +67,15 @@ oracle agent, non-causal our none agent. The paper's MTT is "mean time taken to 
 
 BUDGETS: dict[str, dict[str, Any]] = {
     "small": {"timesteps": {"I": 1_000_000, "II": 1_000_000, "III": 1_000_000}, "seeds": 1, "backend": "local"},
-    "medium": {"timesteps": {"I": 4_000_000, "II": 4_000_000, "III": 8_000_000}, "seeds": 2, "backend": "local"},
+    "medium": {"timesteps": {"I": 6_000_000, "II": 6_000_000, "III": 12_000_000}, "seeds": 2, "backend": "local"},
     "paper": {"timesteps": {"I": 8_000_000, "II": 8_000_000, "III": 200_000_000}, "seeds": 1, "backend": "dask"},
 }
 """Timesteps per run, seeds per scenario and the default backend. ``paper`` is the paper's budget
 (8M timesteps, Table III up to 200M, early stopping at MGR 1 ten times): about 100M timesteps plus
 400M for Table III, days here, so it runs on Dask (a LocalCluster unless ``--scheduler`` names one)
 and resumes run by run. ``medium`` reaches saturation in the paper's world (MGR 1 from about 4.5M
-timesteps in one run of Table II's scenario) overnight on 2 cores: 28 runs, 136M timesteps, at about
-8,000 timesteps/s per run. ``small`` is what a session affords: its 14 runs of 1M timesteps took 21
+timesteps in one run of Table II's scenario) overnight on 2 cores: 28 runs, at most 192M timesteps
+(early stopping cuts runs that saturate), about 3.3 hours at 8,000 timesteps/s per run. ``small`` is what a session affords: its 14 runs of 1M timesteps took 21
 minutes (2 local workers, the machine shared with other jobs)."""
 
 SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr", f"timesteps_to_{TARGET_MGR:g}",
@@ -113,11 +113,28 @@ def run_task(task: RunTask) -> dict[str, Any]:
             row.update({f"ablation_{belief}_{m}": scores[m] for m in ("mgr", "mtt", "mii")})
     found = result.details.get("discovery")
     if found:
+        found = {**found, "parents": result.details["belief"]["parents"]}
+    if task.labels["agent"] == "online":
+        found = online_discovery(task.run_dir)
+    if found:
         row.update({k: found["scores"][k] for k in ("shd", "shd_skeleton", "precision", "recall")})
-        row["parents"] = ",".join(result.details["belief"]["parents"])
+        row["parents"] = ",".join(found["parents"])
     elif task.labels["agent"] == "oracle":
         row.update(shd=0.0, shd_skeleton=0.0, precision=1.0, recall=1.0)
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+
+
+def online_discovery(run_dir: str | Path) -> dict[str, Any] | None:
+    """The online agent's last learned graph (``ablation.restored_mind``), scored against the
+    truth like a learned agent's; None when no record was saved."""
+    spec = train_.RLSpec.from_dict(runs.read_manifest(run_dir)["spec"])
+    mind = ablation.restored_mind(run_dir, spec)
+    if mind is None:
+        return None
+    u = universes.from_spec(spec.universe)
+    order = list(u.observed)
+    return {"scores": metrics.evaluate(u.true_adjacency(), mind.learned_adjacency(order), with_sid=False),
+            "parents": list(mind.parents_)}
 
 
 @contextlib.contextmanager
@@ -390,6 +407,10 @@ def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str) -> Figure:
                 yerr = np.vstack([g["mean"] - g["low"], g["high"] - g["mean"]]).clip(min=0)
                 ax.errorbar(g.index, g["mean"], yerr=np.nan_to_num(yerr), color=colour, marker="o", ms=4, capsize=3,
                             label=f"Learned, {lname} (mean, 95% CI)")
+            online = data[data["agent"] == "online"].dropna(subset=[x]) if x in data else data.iloc[:0]
+            if len(online):
+                ax.scatter(online[x], online[metric], s=28, marker="^", color="tab:purple",
+                           label="Online (each run at its last graph's SHD)")
             ax.set_xlabel(xlabel)
             ax.set_title(title, fontsize=10)
             if x == "n":
