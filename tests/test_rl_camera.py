@@ -143,7 +143,8 @@ def test_check_env_passes_with_camera(mode):
 
 @pytest.mark.parametrize("options", [dict(CAMERA, max_steps=60), dict(CAMERA, view_radius=1, random_room=True,
                                                                     observation="no-belief", max_steps=30,
-                                                                    immovable_penalty=0.1, num_objects=6)])
+                                                                    immovable_penalty=0.1, num_objects=6,
+                                                                    bump_steps=3)])
 def test_vector_env_replays_single_env_with_camera(options):
     seeds = [11, 0, 7, 123, 5]
     venv = SearchAndRescueVectorEnv(len(seeds), **options)
@@ -172,3 +173,20 @@ def test_vector_env_replays_single_env_with_camera(options):
 def test_bad_camera_options(options, words):
     with pytest.raises(InputError, match=words):
         SearchAndRescueEnv(**options)
+
+
+def test_a_wasted_push_costs_bump_steps():
+    env = SearchAndRescueEnv(num_objects=4, bump_steps=4, max_steps=12)
+    env.reset(seed=0)
+    s, g = env.state, env.cfg.grid_size
+    s.occ[0][s.occ[0] >= N_ROOM] = -1
+    s.robot[0] = 3 * g + 3
+    slot = next(k for k in range(N_ROOM, env.cfg.n_slots) if k not in s.occ[0])
+    s.occ[0, 2 * g + 3], s.movable[0, slot] = slot, False
+    _, _, _, _, info = env.step(UP)                    # into the immovable object: 1 + 4 steps
+    assert info["steps"] == 5 and info["immovable_interactions"] == 1
+    _, _, _, _, info = env.step(LEFT)                  # a free move: 1 step
+    assert info["steps"] == 6
+    env.step(RIGHT)
+    _, _, _, trunc, info = env.step(UP)                # 7 + 5 = 12: the limit, truncated
+    assert trunc and info["steps"] == 12

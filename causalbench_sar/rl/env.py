@@ -25,7 +25,9 @@ object: one movable interaction; the object moves one cell further if that cell 
 the episode terminates with reward ``min(10 + 10 (T - t) / T, 20)`` (eq. 1), ``T`` the step
 limit (800) and ``t`` the number of steps taken before this one (0 for the first action, as
 the original's ``current_step``). Every other step pays 0, minus ``immovable_penalty`` per
-immovable interaction. After ``T`` steps the episode is truncated (not terminated).
+immovable interaction. A step counts one of the ``T``, and an immovable interaction also
+``bump_steps`` more (a time cost: the robot spends that long on a push that moves nothing;
+0 in the paper). After ``T`` steps the episode is truncated (not terminated).
 
 Observation: the robot reveals the cell in front of each action (and the cell behind a
 movable object it tries to push); revealed cells stay true because only the robot moves
@@ -242,6 +244,7 @@ class SARConfig:
     pool: ObjectPool
     view_radius: int = 0
     random_sides: bool = False
+    bump_steps: int = 0
 
     @property
     def cells(self) -> int:
@@ -263,12 +266,13 @@ def make_config(*, grid_size: int = 20, num_objects: int = 18, num_starts: int =
                 max_steps: int = 800, random_room: bool = False, immovable_penalty: float = 0.0,
                 universe: Any = "paper-2var-connected", observation: str = "full", history: int = 4,
                 pool_size: int = 8192, pool_seed: int = 0, view_radius: int = 0,
-                random_sides: bool = False) -> SARConfig:
+                random_sides: bool = False, bump_steps: int = 0) -> SARConfig:
     """Validate the env options (one-line InputError on bad input) and draw the object pool."""
     for name, value, low in (("grid_size", grid_size, 11), ("num_objects", num_objects, 0),
                              ("num_starts", num_starts, 1), ("max_steps", max_steps, 1),
                              ("history", history, 0), ("pool_size", pool_size, 1),
-                             ("pool_seed", pool_seed, 0), ("view_radius", view_radius, 0)):
+                             ("pool_seed", pool_seed, 0), ("view_radius", view_radius, 0),
+                             ("bump_steps", bump_steps, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
     for name, value in (("random_room", random_room), ("random_sides", random_sides)):
@@ -292,7 +296,7 @@ def make_config(*, grid_size: int = 20, num_objects: int = 18, num_starts: int =
                          f"universe {pool.universe!r} has continuous ones")
     return SARConfig(int(grid_size), int(num_objects), int(num_starts), int(max_steps),
                      bool(random_room), float(immovable_penalty), observation, int(history), pool,
-                     int(view_radius), bool(random_sides))
+                     int(view_radius), bool(random_sides), int(bump_steps))
 
 
 def room_origins(grid_size: int, random_room: bool) -> list[tuple[int, int]]:
@@ -702,7 +706,7 @@ class SearchAndRescueEnv(gym.Env):
 
     Options: ``grid_size`` (20), ``num_objects`` scattered objects (18), ``num_starts`` (8),
     ``max_steps`` (800), ``random_room`` (False), ``random_sides`` (False), ``view_radius`` (0:
-    no camera), ``immovable_penalty`` (0), ``universe`` (a
+    no camera), ``immovable_penalty`` (0), ``bump_steps`` (0), ``universe`` (a
     name/spec or universe object), ``observation`` mode, ``history`` of actions shown (4),
     ``belief`` (see ``pool_belief``), ``pool_size``/``pool_seed`` of the object pool.
     Each step's info holds ``goal_reached``, ``steps``, ``movable_interactions``,
@@ -792,7 +796,7 @@ class SearchAndRescueEnv(gym.Env):
         elif s.terrain[0, front] == GOAL:
             s.robot[0] = front
             reward += float(goal_reward(int(s.steps[0]), cfg.max_steps))
-        s.steps[0] += 1
+        s.steps[0] = min(s.steps[0] + 1 + cfg.bump_steps * (slot >= 0 and not s.movable[0, slot]), cfg.max_steps)
         if cfg.history:
             s.actions[0, :-1] = s.actions[0, 1:]
             s.actions[0, -1] = a

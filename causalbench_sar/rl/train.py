@@ -104,6 +104,7 @@ class RLSpec:
     random_room: bool = False
     random_sides: bool = False
     view_radius: int = 0
+    bump_steps: int = 0
     immovable_penalty: float = 0.0
     grid_size: int = 20
     max_steps: int = 800
@@ -154,7 +155,7 @@ class RLSpec:
     def env_options(self) -> dict[str, Any]:
         """The options of ``SearchAndRescueVecEnv`` for this run."""
         return {"universe": self.universe, "num_objects": self.objects, "random_room": self.random_room,
-                "random_sides": self.random_sides, "view_radius": self.view_radius,
+                "random_sides": self.random_sides, "view_radius": self.view_radius, "bump_steps": self.bump_steps,
                 "immovable_penalty": self.immovable_penalty, "grid_size": self.grid_size,
                 "max_steps": self.max_steps, "observation": self.observation_mode}
 

@@ -141,6 +141,9 @@ class SARBatch:
         if cfg.immovable_penalty:
             reward -= cfg.immovable_penalty * immovable
         s.steps += 1
+        if cfg.bump_steps:
+            s.steps += cfg.bump_steps * immovable
+            np.minimum(s.steps, cfg.max_steps, out=s.steps)
         s.n_movable += movable
         s.n_immovable += immovable
         if cfg.history:
