@@ -149,3 +149,12 @@ def test_bad_input():
         mind.learned_belief("paper-2var-connected", "empty", 0, 0)
     with pytest.raises(InputError, match="learner"):
         mind.DigitalMind(["texture"], [2], learner="no-such-learner")
+
+
+def test_a_learner_that_cannot_fit_gives_no_parent_and_says_why():
+    pytest.importorskip("causallearn")
+    found = mind.learned_belief("paper-3var-two-parents", "pc", 2, np.random.SeedSequence(0))   # pc needs >= 4 rows
+    assert "at least 4" in found.failure and found.belief.parents == ()
+    assert not found.adjacency.any() and found.scores["shd"] == 2
+    ok = mind.learned_belief("paper-3var-two-parents", "ges", 64, np.random.SeedSequence(0))
+    assert ok.failure is None and set(ok.belief.parents) == {"texture", "shape"} and ok.scores["shd"] == 0

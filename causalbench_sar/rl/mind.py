@@ -150,6 +150,7 @@ class DigitalMind:
         self._actions = np.zeros(1024, np.int8)
         self.n_rows = 0
         self.fitted_: learners.Learner | None = None
+        self.failure_: str | None = None
         self.parents_: tuple[str, ...] = ()
         self.belief_ = estimate_belief(np.zeros((0, len(self.names))), np.zeros(0), self.names, (), self.levels)
 
@@ -198,8 +199,11 @@ class DigitalMind:
         """Run the learner on (features..., movability) and return the learned parents of movability.
 
         Constant columns are left out first (they carry no dependence, and some learners reject
-        them); with fewer than two rows, or a constant movability, there is no parent.
+        them); with fewer than two rows, or a constant movability, there is no parent. A learner
+        that cannot fit the data (an InputError from ``fit``, such as GES on too few rows) gives
+        no parent, and its message is kept in ``failure_`` (None after a fit that worked).
         """
+        self.failure_ = None
         if self.n_rows < 2:
             return ()
         take = np.unique(np.linspace(0, self.n_rows - 1, min(self.n_rows, self.max_rows)).astype(np.int64))
@@ -207,7 +211,11 @@ class DigitalMind:
         varying = [c for c in df.columns if df[c].nunique() > 1]
         if TARGET not in varying or len(varying) < 2:
             return ()
-        self.fitted_ = self.learner.fit(df[varying])
+        try:
+            self.fitted_ = self.learner.fit(df[varying])
+        except InputError as exc:
+            self.fitted_, self.failure_ = None, str(exc)
+            return ()
         column = self.fitted_.adjacency_[:, varying.index(TARGET)]
         return tuple(c for c, on in zip(varying, column) if on)
 
@@ -261,13 +269,15 @@ def oracle_belief(universe: Any) -> Callable[[np.ndarray], np.ndarray]:
 @dataclass
 class Discovery:
     """The outcome of offline discovery: the belief, the learned graph (``order`` columns), its
-    scores against the true graph (``metrics.evaluate``), and the samples it came from."""
+    scores against the true graph (``metrics.evaluate``), the samples it came from, and the
+    learner's message if it could not fit them (the graph is then empty)."""
 
     belief: MovabilityBelief
     adjacency: np.ndarray
     order: list[str]
     scores: dict[str, float]
     samples: int
+    failure: str | None = None
 
 
 def learned_belief(universe: Any, learner: str | learners.Learner, samples: int, seed: Any, *,
@@ -285,4 +295,4 @@ def learned_belief(universe: Any, learner: str | learners.Learner, samples: int,
     order = list(u.observed)
     adjacency = mind.learned_adjacency(order)
     scores = metrics.evaluate(u.true_adjacency(), adjacency, with_sid=False)
-    return Discovery(belief, adjacency, order, scores, int(samples))
+    return Discovery(belief, adjacency, order, scores, int(samples), mind.failure_)

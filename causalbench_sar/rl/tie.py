@@ -119,6 +119,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     if found:
         row.update({k: found["scores"][k] for k in ("shd", "shd_skeleton", "precision", "recall")})
         row["parents"] = ",".join(found["parents"])
+        row["discovery_failure"] = found.get("failure")
     elif task.labels["agent"] == "oracle":
         row.update(shd=0.0, shd_skeleton=0.0, precision=1.0, recall=1.0)
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}

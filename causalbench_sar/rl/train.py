@@ -582,7 +582,8 @@ def build_belief(spec: RLSpec) -> tuple[Any, dict[str, Any]]:
                                      data.cell_seed(spec.seed, "discovery", spec.discovery_samples),
                                      learner_params=dict(spec.learner_params))
         return found.belief, {"belief": found.belief.describe(), "discovery": {
-            "order": found.order, "adjacency": found.adjacency.tolist(), "scores": found.scores}}
+            "order": found.order, "adjacency": found.adjacency.tolist(), "scores": found.scores,
+            "failure": found.failure}}
     return None, {"belief": "prior 0.5" if spec.agent == "online" else "no belief channel"}
 
 
