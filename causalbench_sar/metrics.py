@@ -215,16 +215,18 @@ def sid(true_adj: np.ndarray, est_adj: np.ndarray) -> float:
 
 
 def evaluate(true_adj: np.ndarray, est: np.ndarray, *, threshold: float = 0.0,
-             with_sid: bool = True) -> dict[str, float]:
+             scores: np.ndarray | None = None, with_sid: bool = True) -> dict[str, float]:
     """Every metric of :data:`METRICS` for ``est`` against the true DAG (see the module table).
 
-    The learned graph is ``|est| > threshold``; ``aupr`` scores the raw ``|est|``. With
-    ``with_sid=False`` the (slower) gadjid call is skipped and ``sid`` is NaN.
+    The learned graph is ``|est| > threshold``; ``aupr`` ranks ``scores`` (d x d, larger = more
+    confident), by default the raw ``|est|``. With ``with_sid=False`` the (slower) gadjid call is
+    skipped and ``sid`` is NaN.
     """
     threshold = _nonnegative("threshold", threshold)
     tb = _true_dag(true_adj)
     w = np.abs(_like("est", est, tb.shape))
     pb = w > threshold
+    ranked = w if scores is None else _like("scores", scores, tb.shape)
     d = len(tb)
 
     n_true, nnz = int(tb.sum()), int(pb.sum())
@@ -251,7 +253,7 @@ def evaluate(true_adj: np.ndarray, est: np.ndarray, *, threshold: float = 0.0,
         "tpr": _ratio(tp, n_true, 1.0),
         "fpr": _ratio(wrong, d * (d - 1) / 2 - n_true, 0.0),
         "nnz": float(nnz),
-        "aupr": _aupr(tb.ravel().astype(np.float64), w.ravel()),
+        "aupr": _aupr(tb.ravel().astype(np.float64), ranked.ravel()),
         "paper_precision": _paper_precision(tb, pb),
     }
 

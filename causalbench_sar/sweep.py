@@ -315,9 +315,13 @@ FROM_TRUTH: dict[str, Callable[[np.ndarray], Any]] = {"density": _truth_density}
 
 
 def _evaluate(truth: np.ndarray, fitted: learners.Learner) -> dict[str, float]:
-    """Every metric of a fit: its graph is ``|weights_| > w_threshold`` (the learner's own
-    thresholding), and AUPR ranks the raw ``|weights_|``."""
-    return metrics.evaluate(truth, fitted.weights_, threshold=fitted.w_threshold)
+    """Every metric of what the learner returns: its graph is ``adjacency_`` (thresholded by the
+    learner, required edges included, forbidden ones out). AUPR ranks the entries by
+    ``|weights_| + adjacency_ * (max |weights_| + 1)``: the returned edges first, each group by
+    |weight|, so a required edge of weight 0 still counts as predicted."""
+    w = np.abs(fitted.weights_)
+    scores = w + fitted.adjacency_ * (w.max(initial=0.0) + 1.0)
+    return metrics.evaluate(truth, fitted.adjacency_, scores=scores)
 
 
 def _dataset_checks(truth: np.ndarray, X: pd.DataFrame) -> dict[str, float]:

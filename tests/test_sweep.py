@@ -159,6 +159,32 @@ def test_bootstrap_restarts_resample_rows():
     assert set(map(tuple, boot.to_numpy())) <= keys
 
 
+# -- what is scored ---------------------------------------------------------------------------
+
+def test_rows_score_the_returned_graph_with_required_and_forbidden_edges(tmp_path):
+    """Rows score ``adjacency_``: a required edge counts even when its weight is below the
+    threshold (or 0), and a forbidden edge never appears."""
+    required, forbidden = [["shape", "movability"]], [["movability", "texture"]]
+    lasso = {**PAPER, "required_edges": required, "forbidden_edges": forbidden}
+    empty = {"required_edges": required}
+    spec = sweep.SweepSpec(universes=[THREE], learners=[("notears-lasso", lasso), ("empty", empty)],
+                           samples=[4, 12], datasets=3, seed=3)
+    rows = sweep.run(spec, tmp_path / "r", backend="serial", progress=False)
+    # Hand-checked: the truth is texture -> movability; the empty graph plus shape -> movability
+    # misses the true edge and adds one: SHD 2, one predicted edge, precision 0.
+    base = rows[rows.learner == "empty"]
+    assert (base["nnz"] == 1).all() and (base["shd"] == 2).all() and (base["precision"] == 0).all()
+    truth = sweep._universe(THREE[0], '{"flip":0.0}').true_adjacency()
+    cells = {c.key: c for c in sweep.plan(spec).cells}
+    for row in rows[rows.learner == "notears-lasso"].itertuples():
+        fitted = learners.get("notears-lasso", **lasso).fit(sweep.cell_data(cells[row.cell], spec.seed))
+        cols = fitted.columns_
+        assert fitted.adjacency_[cols.index("shape"), cols.index("movability")] == 1
+        assert fitted.adjacency_[cols.index("movability"), cols.index("texture")] == 0
+        assert row.nnz == fitted.adjacency_.sum()
+        assert row.shd == sweep.metrics.evaluate(truth, fitted.adjacency_)["shd"]
+
+
 # -- failures and non-convergence -----------------------------------------------------------
 
 def test_failed_cells_are_recorded_and_the_sweep_goes_on(tmp_path, fake):
