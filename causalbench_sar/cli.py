@@ -158,20 +158,22 @@ def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true univers
 
 @learners_app.command("list")
 def learners_list(as_json: AsJson = False) -> None:
-    """List the learners: names, descriptions, parameters and their defaults."""
+    """List the learners: names, descriptions, output (DAG, or CPDAG for an equivalence class),
+    parameters and their defaults."""
     from . import learners
 
     rows = []
     for name in learners.names():
         cls = learners.learner_class(name)
         rows.append({"name": name, "description": cls.description, "deterministic": cls.deterministic,
-                     "params": cls.param_defaults()})
+                     "output": cls.output, "params": cls.param_defaults()})
     if as_json:
         _emit(rows)
         return
-    table = Table("name", "description", "parameters (defaults)")
+    table = Table("name", "description", "output", "parameters (defaults)")
     for r in rows:
-        table.add_row(r["name"], r["description"], ", ".join(f"{k}={v}" for k, v in r["params"].items()))
+        table.add_row(r["name"], r["description"], r["output"],
+                      ", ".join(f"{k}={v}" for k, v in r["params"].items()))
     out.print(table)
 
 

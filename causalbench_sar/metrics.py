@@ -12,7 +12,8 @@ self-loop is the pair {i, i}) joined by an edge in either direction.
 ================== ============================================ =========================== =========
 metric             formula                                      zero denominator when       value
 ================== ============================================ =========================== =========
-shd                skeleton extra + skeleton missing + rev      (no ratio)                  --
+shd                pairs whose marks differ (= skeleton extra   (no ratio)                  --
+                   + skeleton missing + rev for a DAG truth)
 shd_cdt            entries where P and T differ (reversal = 2)  (no ratio)                  --
 shd_skeleton       symmetric difference of the two skeletons    (no ratio)                  --
 sid                structural intervention distance (count)     (no ratio)                  --
@@ -24,7 +25,7 @@ recall_skeleton    skeleton tp / true skeleton pairs            truth empty     
 f1_skeleton        2 skeleton tp / (both skeleton sizes)        both empty                  1
 fdr                (rev + fp) / nnz                             prediction empty            0
 tpr                tp / |T|                                     truth empty                 1
-fpr                (rev + fp) / (d(d-1)/2 - |T|)                truth complete, or d = 1    0
+fpr                (rev + fp) / (d(d-1)/2 - true skeleton pairs) truth complete, or d = 1   0
 nnz                |P|                                          (no ratio)                  --
 aupr               cdt AUPR of T against |est| (see aupr())     never (sklearn's own rules) --
 paper_precision    cdt AUPR of the skeleton matrices            both skeletons empty        1
@@ -93,14 +94,58 @@ def _upper(d: int) -> np.ndarray:
     return np.triu(np.ones((d, d), dtype=bool))
 
 
-def _is_dag(adj: np.ndarray) -> bool:
-    """True when the 0/1 digraph has no cycle: its ``2**k``-th power (``2**k >= d``) is zero."""
-    walks = adj.astype(np.float64)
+def is_dag(adj: np.ndarray) -> bool:
+    """True when the 0/1 digraph ``adj`` (rows causes) has no cycle, self-loops included: the
+    adjacency matrix of a DAG is nilpotent, so its ``2**k``-th power (``2**k >= d``) is zero."""
+    walks = np.asarray(adj).astype(np.float64)
     length = 1
     while length < len(walks):
         walks = (walks @ walks > 0).astype(np.float64)
         length *= 2
     return not walks.any()
+
+
+_is_dag = is_dag
+
+
+def cpdag(true_adj: np.ndarray) -> np.ndarray:
+    """The CPDAG (essential graph) of a DAG, undirected edges as both directions (0/1 matrix).
+
+    An edge of the DAG stays directed when every DAG of its Markov equivalence class has it:
+    the edges into the colliders of its v-structures (a -> c <- b, a and b not adjacent), and
+    what Meek's (1995) rules R1-R3 then orient, applied until none fires (starting from the
+    v-structures these rules give the CPDAG; Meek 1995, Theorem 3):
+
+    - R1: a -> b - c, a and c not adjacent: b -> c;
+    - R2: a -> b -> c and a - c: a -> c;
+    - R3: a - b, a - c -> b, a - d -> b, c and d not adjacent: a -> b.
+    """
+    dag = _true_dag(true_adj)
+    d = len(dag)
+    adjacent = dag | dag.T
+    directed = np.zeros((d, d), dtype=bool)
+    for c in range(d):
+        parents = np.flatnonzero(dag[:, c])
+        for i, a in enumerate(parents):
+            for b in parents[i + 1:]:
+                if not adjacent[a, b]:
+                    directed[a, c] = directed[b, c] = True
+    undirected = adjacent & ~directed & ~directed.T
+    changed = True
+    while changed:
+        changed = False
+        for a, b in zip(*np.nonzero(np.triu(undirected))):
+            for x, y in ((a, b), (b, a)):
+                r1 = (directed[:, x] & ~adjacent[:, y]).any()
+                r2 = (directed[x, :] & directed[:, y]).any()
+                both = undirected[x, :] & directed[:, y]
+                cs = np.flatnonzero(both)
+                r3 = any(not adjacent[c1, c2] for i, c1 in enumerate(cs) for c2 in cs[i + 1:])
+                if r1 or r2 or r3:
+                    directed[x, y], undirected[x, y], undirected[y, x] = True, False, False
+                    changed = True
+                    break
+    return (directed | undirected).astype(np.int8)
 
 
 def _binary(name: str, a: np.ndarray) -> np.ndarray:
@@ -202,6 +247,27 @@ def _sid(tb: np.ndarray, pb: np.ndarray) -> float:
     return float(count)
 
 
+def _sid_cpdag(tb: np.ndarray, pb: np.ndarray) -> float:
+    """SID of a CPDAG guess (2-cycles of ``pb`` are its undirected edges) against the DAG ``tb``:
+    gadjid's parent adjustment identification distance (Henckel, Wuertzen and Weichwald 2024),
+    which equals SID for a DAG guess and counts every pair whose effect the class does not
+    identify by parent adjustment as wrong. NaN when ``pb`` is not a CPDAG gadjid accepts (a
+    directed cycle, or an invalid mixed graph)."""
+    import gadjid
+
+    if len(tb) < 2:
+        return 0.0
+    undirected = pb & pb.T
+    coded = np.where(undirected, 0, pb).astype(np.int8) + 2 * np.triu(undirected, 1).astype(np.int8)
+    try:
+        _, count = gadjid.parent_aid(tb.astype(np.int8), coded, edge_direction=ROW_TO_COLUMN)
+    except BaseException as exc:  # gadjid raises pyo3's PanicException (a BaseException) on bad input
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        return float("nan")
+    return float(count)
+
+
 def sid(true_adj: np.ndarray, est_adj: np.ndarray) -> float:
     """Structural intervention distance (Peters & Buehlmann 2015) of a binary DAG ``est_adj``.
 
@@ -215,15 +281,25 @@ def sid(true_adj: np.ndarray, est_adj: np.ndarray) -> float:
 
 
 def evaluate(true_adj: np.ndarray, est: np.ndarray, *, threshold: float = 0.0,
-             scores: np.ndarray | None = None, with_sid: bool = True) -> dict[str, float]:
+             scores: np.ndarray | None = None, with_sid: bool = True,
+             as_cpdag: bool = False) -> dict[str, float]:
     """Every metric of :data:`METRICS` for ``est`` against the true DAG (see the module table).
 
     The learned graph is ``|est| > threshold``; ``aupr`` ranks ``scores`` (d x d, larger = more
     confident), by default the raw ``|est|``. With ``with_sid=False`` the (slower) gadjid call is
     skipped and ``sid`` is NaN.
+
+    ``as_cpdag=True`` scores ``est`` as a CPDAG (an equivalence class, as PC and GES return, its
+    undirected edges as 2-cycles) by the CPDAG rule: the truth is replaced by its own CPDAG
+    (:func:`cpdag`), so an edge the data cannot orient is not counted as wrong when it is left
+    undirected; every formula of the module table then applies to the two matrices, an undirected
+    edge counting as its two directed entries (shd counts one per pair whose mark differs: missing,
+    extra, reversed, or directed against undirected), and ``sid`` is gadjid's parent adjustment
+    identification distance against the true DAG (equal to SID when ``est`` is a DAG).
     """
     threshold = _nonnegative("threshold", threshold)
-    tb = _true_dag(true_adj)
+    dag = _true_dag(true_adj)
+    tb = cpdag(dag) != 0 if as_cpdag else dag
     w = np.abs(_like("est", est, tb.shape))
     pb = w > threshold
     ranked = w if scores is None else _like("scores", scores, tb.shape)
@@ -231,18 +307,24 @@ def evaluate(true_adj: np.ndarray, est: np.ndarray, *, threshold: float = 0.0,
 
     n_true, nnz = int(tb.sum()), int(pb.sum())
     tp = int((pb & tb).sum())
-    rev = int((pb & ~tb & tb.T).sum())
     wrong = nnz - tp  # rev + fp
     upper = _upper(d)
     st, sp = (tb | tb.T)[upper], (pb | pb.T)[upper]
     n_st, n_sp, tp_s = int(st.sum()), int(sp.sum()), int((st & sp).sum())
     shd_skeleton = n_st + n_sp - 2 * tp_s
+    # One per pair {i, j} (i <= j) whose marks differ: (i -> j, j -> i) in est against the truth.
+    # For a DAG truth this is shd_skeleton + rev.
+    marks_differ = ((tb != pb) | (tb.T != pb.T))[upper]
+    if not with_sid:
+        sid_value = float("nan")
+    else:
+        sid_value = _sid_cpdag(dag, pb) if as_cpdag else _sid(dag, pb)
 
     return {
-        "shd": float(shd_skeleton + rev),
+        "shd": float(marks_differ.sum()),
         "shd_cdt": float((tb != pb).sum()),
         "shd_skeleton": float(shd_skeleton),
-        "sid": _sid(tb, pb) if with_sid else float("nan"),
+        "sid": sid_value,
         "precision": _ratio(tp, nnz, 1.0),
         "recall": _ratio(tp, n_true, 1.0),
         "f1": _ratio(2 * tp, nnz + n_true, 1.0),
@@ -251,7 +333,7 @@ def evaluate(true_adj: np.ndarray, est: np.ndarray, *, threshold: float = 0.0,
         "f1_skeleton": _ratio(2 * tp_s, n_sp + n_st, 1.0),
         "fdr": _ratio(wrong, nnz, 0.0),
         "tpr": _ratio(tp, n_true, 1.0),
-        "fpr": _ratio(wrong, d * (d - 1) / 2 - n_true, 0.0),
+        "fpr": _ratio(wrong, d * (d - 1) / 2 - n_st, 0.0),
         "nnz": float(nnz),
         "aupr": _aupr(tb.ravel().astype(np.float64), ranked.ravel()),
         "paper_precision": _paper_precision(tb, pb),

@@ -906,18 +906,23 @@ def _runtime_section(rows: pd.DataFrame, out_dir: Path) -> str:
     order = _learner_order(rows)
     ok = rows["error"] == ""
     not_converged = rows["converged"].astype("boolean").eq(False).fillna(False)
+    raised = (rows["dag_threshold"].notna() if "dag_threshold" in rows.columns
+              else pd.Series(False, index=rows.index))
     per = []
     for L in order:
         mine = rows["L"] == L
         secs = rows.loc[mine & ok, "seconds"].dropna()
         iters = rows.loc[mine & ok, "iterations"].dropna()
         per.append((L, int(mine.sum()), int((mine & ~ok).sum()), int((mine & not_converged).sum()),
-                    secs.median(), secs.quantile(0.9), secs.sum(), iters.median()))
-    stats = pd.DataFrame(per, columns=["learner", "fits", "failed", "not converged", "median s/fit",
-                                       "90th pct s/fit", "total s", "median iterations"])
+                    int((mine & raised).sum()), secs.median(), secs.quantile(0.9), secs.sum(), iters.median()))
+    stats = pd.DataFrame(per, columns=["learner", "fits", "failed", "not converged", "threshold raised to a DAG",
+                                       "median s/fit", "90th pct s/fit", "total s", "median iterations"])
     parts = [_p("Seconds per fit as the learner reports them (a batched fit_many call shares its time "
                 "among its fits). Failed fits raised an error; non-converged fits ran out of iterations "
-                "or tolerance and still return a graph."), table(stats, digits=4)]
+                "or tolerance and still return a graph. \"Threshold raised to a DAG\" counts the fits "
+                "whose thresholded graph had a cycle: the threshold was raised to the smallest value that "
+                "leaves a DAG (as GOLEM's and DAGMA's reference code do), recorded as dag_threshold."),
+             table(stats, digits=4)]
     if (~ok).any():
         errors = rows[~ok].assign(message=rows.loc[~ok, "error"].str.slice(0, 200))
         grid = sorted(rows["n"].unique())

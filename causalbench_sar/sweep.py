@@ -45,7 +45,7 @@ from .learners.base import NotConvergedWarning
 Spec = tuple[str, dict[str, Any]]
 KEYS = ["universe", "universe_params", "learner", "learner_params"]
 NOT_METRICS = {"cell", "n", "replicate", "restart", "seed", "learner_seed", "error", *KEYS}
-INFO = ("converged", "iterations", "h", "seconds")
+INFO = ("converged", "iterations", "h", "seconds", "dag_threshold")
 SORTNREGRESS = "sortnregress"
 OPS: dict[str, Callable[[Any, Any], Any]] = {">=": operator.ge, "<=": operator.le,
                                              ">": operator.gt, "<": operator.lt}
@@ -316,12 +316,13 @@ FROM_TRUTH: dict[str, Callable[[np.ndarray], Any]] = {"density": _truth_density}
 
 def _evaluate(truth: np.ndarray, fitted: learners.Learner) -> dict[str, float]:
     """Every metric of what the learner returns: its graph is ``adjacency_`` (thresholded by the
-    learner, required edges included, forbidden ones out). AUPR ranks the entries by
+    learner, required edges included, forbidden ones out; a CPDAG learner's by the CPDAG rule of
+    ``metrics.evaluate``). AUPR ranks the entries by
     ``|weights_| + adjacency_ * (max |weights_| + 1)``: the returned edges first, each group by
     |weight|, so a required edge of weight 0 still counts as predicted."""
     w = np.abs(fitted.weights_)
     scores = w + fitted.adjacency_ * (w.max(initial=0.0) + 1.0)
-    return metrics.evaluate(truth, fitted.adjacency_, scores=scores)
+    return metrics.evaluate(truth, fitted.adjacency_, scores=scores, as_cpdag=fitted.output == "CPDAG")
 
 
 def _dataset_checks(truth: np.ndarray, X: pd.DataFrame) -> dict[str, float]:

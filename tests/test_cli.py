@@ -24,6 +24,14 @@ def test_universes_show_json_gives_true_edges():
     assert json.loads(res.stdout)["true_edges"] == [["texture", "movability"], ["shape", "movability"]]
 
 
+def test_learners_list_declares_each_output_graph():
+    res = run_cli("learners", "list", "--json")
+    assert res.returncode == 0, res.stderr
+    output = {r["name"]: r["output"] for r in json.loads(res.stdout)}
+    assert output["pc"] == output["ges"] == "CPDAG"
+    assert {output[name] for name in output if name not in ("pc", "ges")} == {"DAG"}
+
+
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_generate_writes_data_with_the_universe_dependence(tmp_path, suffix):
     out = tmp_path / f"d{suffix}"

@@ -1,11 +1,16 @@
-"""The shared learner plumbing in learners/base.py: the one-BLAS-thread context and check_data."""
+"""The shared learner plumbing in learners/base.py: the one-BLAS-thread context, check_data, and
+the step from W to the returned graph (threshold rule, required edges, DAG outputs)."""
+from typing import ClassVar
+
+import networkx as nx
 import numpy as np
 import pandas as pd
 import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from causalbench_sar import learners, metrics, universes
 from causalbench_sar.errors import InputError
-from causalbench_sar.learners.base import check_data, one_blas_thread
+from causalbench_sar.learners.base import FitInfo, Learner, check_data, one_blas_thread
 
 
 def _blas_threads() -> list[int]:
@@ -50,3 +55,71 @@ def test_check_data_matches_the_plain_selection_on_random_frames():
 def test_check_data_rejects_bad_frames(frame, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
         check_data(frame)
+
+
+# -- from W to the returned graph: the threshold rule, required edges, DAG outputs ------------
+
+class Fixed(Learner):
+    """Returns the weight matrix it was given, whatever the data."""
+
+    name: ClassVar[str] = "fixed"
+    W: ClassVar[np.ndarray] = np.zeros((3, 3))
+
+    def _solve(self, X, allowed):
+        return Fixed.W * allowed, FitInfo()
+
+
+def _fixed(W, **params) -> Learner:
+    Fixed.W = np.asarray(W, dtype=float)
+    return Fixed(**params).fit(np.random.default_rng(0).normal(size=(5, len(W))))
+
+
+def test_a_weight_equal_to_the_threshold_is_kept():
+    # NOTEARS, CausalNex and DAGMA zero |w| < t, so |w| = t stays an edge; 0 is never an edge.
+    fitted = _fixed([[0, 0.3, 0], [0, 0, -0.2999], [0, 0, 0]], w_threshold=0.3)
+    np.testing.assert_array_equal(fitted.adjacency_, [[0, 1, 0], [0, 0, 0], [0, 0, 0]])
+    assert np.isnan(fitted.info_.dag_threshold)
+    assert _fixed(np.zeros((3, 3)), w_threshold=0.0).adjacency_.sum() == 0
+
+
+def test_a_cycle_left_by_the_threshold_is_cut_at_the_smallest_threshold_that_makes_a_dag():
+    # X0 -> X1 (0.9) -> X2 (0.6) -> X0 (0.5): the 3-cycle loses its weakest edge, at t = 0.6.
+    W = [[0, 0.9, 0], [0, 0, -0.6], [0.5, 0, 0]]
+    fitted = _fixed(W, w_threshold=0.3)
+    np.testing.assert_array_equal(fitted.adjacency_, [[0, 1, 0], [0, 0, 1], [0, 0, 0]])
+    assert fitted.info_.dag_threshold == 0.6
+    assert nx.is_directed_acyclic_graph(fitted.graph_)
+    # a 2-cycle of equal weights goes whole: both directions are dropped together
+    tie = _fixed([[0, 0.7, 0], [0.7, 0, 0], [0, 0, 0]], w_threshold=0.3)
+    assert tie.adjacency_.sum() == 0 and tie.info_.dag_threshold > 0.7
+    # required edges stay, and the threshold rises among the other edges only
+    kept = _fixed(W, w_threshold=0.3, required_edges=[("X2", "X0")])
+    assert kept.adjacency_[2, 0] == 1 and kept.adjacency_[0, 1] + kept.adjacency_[1, 2] == 1
+    assert nx.is_directed_acyclic_graph(kept.graph_)
+
+
+def test_required_edges_must_fit_in_a_dag_and_not_be_forbidden():
+    with pytest.raises(InputError, match="cycle"):
+        _fixed(np.zeros((3, 3)), required_edges=[("X0", "X1"), ("X1", "X0")])
+    with pytest.raises(InputError, match="both required and forbidden"):
+        _fixed(np.zeros((3, 3)), required_edges=[("X0", "X1")], forbidden_edges=[("X0", "X1")])
+
+
+FAST_DAG_LEARNERS = ("notears-linear", "notears-lasso", "notears-mixed", "golem-ev", "golem-nv",
+                     "sortnregress", "r2-sortnregress", "empty", "random")
+
+
+@pytest.mark.filterwarnings("ignore::causalbench_sar.learners.NotConvergedWarning")
+@pytest.mark.parametrize("name", FAST_DAG_LEARNERS)
+def test_every_learner_returns_a_dag_at_its_defaults(name):
+    X = universes.get("er-linear", nodes=5).sample(200, seed=0)
+    fitted = learners.get(name).fit(X)
+    assert learners.learner_class(name).output == "DAG"
+    assert nx.is_directed_acyclic_graph(fitted.graph_) and metrics.is_dag(fitted.adjacency_)
+    if name == "notears-lasso":
+        # its default (CausalNex's w_threshold 0) keeps every nonzero weight, a cyclic graph
+        # here; the threshold was raised to the smallest value that gives a DAG
+        W = fitted.weights_
+        assert not metrics.is_dag((W != 0) & ~np.eye(5, dtype=bool))
+        t = fitted.info_.dag_threshold
+        assert t > 0 and not metrics.is_dag((np.abs(W) >= np.max(np.abs(W)[np.abs(W) < t])))

@@ -304,3 +304,34 @@ def test_sortability_bad_input():
         metrics.sortability(np.zeros((5, 2)), CHAIN)
     with pytest.raises(InputError, match="^tol: "):
         metrics.sortability(np.zeros((5, 3)), CHAIN, tol=-1)
+
+
+# -- CPDAG outputs (pc, ges) --------------------------------------------------------------------
+
+def test_cpdag_of_a_dag_keeps_only_the_compelled_directions():
+    chain = graph((0, 1), (1, 2))
+    np.testing.assert_array_equal(metrics.cpdag(chain), chain + chain.T)  # all undirected
+    collider = graph((0, 2), (1, 2))
+    np.testing.assert_array_equal(metrics.cpdag(collider), collider)      # a v-structure
+    # collider 0 -> 2 <- 1 then 2 - 3: Meek's R1 orients 2 -> 3
+    four = np.zeros((4, 4), dtype=int)
+    four[0, 2] = four[1, 2] = four[2, 3] = 1
+    np.testing.assert_array_equal(metrics.cpdag(four), four)
+
+
+def test_cpdag_rule_scores_an_unorientable_edge_left_undirected_as_right():
+    chain = graph((0, 1), (1, 2))
+    undirected = chain + chain.T
+    as_dag = metrics.evaluate(chain, undirected)
+    as_cpdag = metrics.evaluate(chain, undirected, as_cpdag=True)
+    # As a digraph, each undirected pair differs from the truth's directed one (SHD 2, SID NaN:
+    # 2-cycles). By the CPDAG rule it is the truth's class: SHD 0, precision and recall 1.
+    assert as_dag["shd"] == 2 and math.isnan(as_dag["sid"])
+    assert as_cpdag["shd"] == 0 and as_cpdag["precision"] == 1 and as_cpdag["recall"] == 1
+    # parent AID: no intervention's parents are known in an all-undirected chain, all 6 pairs
+    assert as_cpdag["sid"] == 6
+    # a directed edge where the truth's class leaves it undirected counts one
+    assert metrics.evaluate(chain, chain, as_cpdag=True)["shd"] == 2
+    # for a DAG guess the parent AID is the SID
+    guess = graph((0, 1), (2, 1))
+    assert metrics.evaluate(chain, guess, as_cpdag=True)["sid"] == metrics.sid(chain, guess)

@@ -63,6 +63,7 @@ def curve_rows(seed: int = 0) -> list[dict]:
                     rows.append({**row, **metrics.evaluate(truth, est), "converged": not (learner == "notears-lasso"
                                                                                          and n == 2),
                                  "iterations": int(rng.integers(1, 50)), "h": 0.0,
+                                 "dag_threshold": 0.5 if (learner == "notears-lasso" and n == 3) else np.nan,
                                  "seconds": float(rng.uniform(1e-4, 1e-2)), "var_sortability": float(rng.uniform()),
                                  "r2_sortability": float(rng.uniform())})
     return rows
@@ -226,9 +227,10 @@ def test_runtime_table_counts_failures_and_non_convergence(curve_report):
         mine = rows[rows["learner"] == learner]
         failed = int((mine["error"] != "").sum())
         not_conv = int((mine["converged"] == False).sum())  # noqa: E712
+        raised = len(UNIVERSES) * REPS if learner == "notears-lasso" else 0  # the made-up cyclic fits at n = 3
         median = float(mine["seconds"].median())
         cells = (f'<td>{learner}</td><td class="num">{len(mine)}</td><td class="num">{failed}</td>'
-                 f'<td class="num">{not_conv}</td><td class="num">{median:.4f}</td>')
+                 f'<td class="num">{not_conv}</td><td class="num">{raised}</td><td class="num">{median:.4f}</td>')
         assert cells in text
     assert "<h3>Errors</h3>" in text
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import functools
 import inspect
+import math
 import sys
 import time
 import warnings
@@ -24,18 +25,22 @@ import pandas as pd
 from threadpoolctl import ThreadpoolController
 
 from ..errors import InputError
+from ..metrics import is_dag
 
 Edge = tuple[str, str]
 
 
 @dataclass
 class FitInfo:
-    """What a fit reports about itself: iterations, final acyclicity h(W), convergence, time."""
+    """What a fit reports about itself: iterations, final acyclicity h(W), convergence, time, and
+    ``dag_threshold``: the threshold that was raised to make the graph a DAG (NaN when the
+    learner's own ``w_threshold`` already gave one; see ``Learner._finish``)."""
 
     iterations: int = 0
     h: float = 0.0
     converged: bool = True
     seconds: float = 0.0
+    dag_threshold: float = math.nan
 
     def as_dict(self) -> dict[str, Any]:
         """The fields as a plain dict, for result rows."""
@@ -81,6 +86,25 @@ def check_number(learner: str, key: str, value: Any, minimum: float = 0.0, *, st
     ok = not isinstance(value, bool) and isinstance(value, (int, float, np.number))
     if not (ok and (value > minimum if strict else value >= minimum)):
         raise InputError(f"{learner}: {key} must be a number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+
+
+def dag_threshold(weight: np.ndarray, required: np.ndarray) -> float:
+    """The smallest t such that ``required | (weight >= t) & (weight > 0)`` is a DAG.
+
+    ``weight`` holds the |W| of the edges kept so far (0 elsewhere); ``required`` (boolean) must
+    be acyclic. Raising t only removes edges, so acyclicity is monotone in t and the answer is
+    found by bisection over the distinct positive weights; when even the largest leaves a cycle
+    (a cycle of equal weights), t is just above it and only the required edges stay.
+    """
+    values = np.unique(weight[weight > 0])
+    lo, hi = 0, len(values)  # values[hi] would be the answer; hi == len means above them all
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if is_dag(required | (weight >= values[mid])):
+            hi = mid
+        else:
+            lo = mid + 1
+    return float(values[lo]) if lo < len(values) else float(np.nextafter(values[-1], np.inf))
 
 
 class NotConvergedWarning(UserWarning):
@@ -150,8 +174,11 @@ class Learner:
     # at n = 1) and for the baselines compared with them.
     min_rows: ClassVar[int] = 2
     # Parameters that a sweep fills in from the true graph when they are left None (a baseline
-    # such as ``random`` takes the truth's edge density; see ``sweep.FROM_TRUTH``).
+    # such as ``random-true-density`` takes the truth's edge density; see ``sweep.FROM_TRUTH``).
     from_truth: ClassVar[tuple[str, ...]] = ()
+    # What ``adjacency_`` is: "DAG" (made acyclic by ``_finish``), or "CPDAG" (an equivalence
+    # class, undirected edges as both directions, scored by the CPDAG rule of metrics.evaluate).
+    output: ClassVar[str] = "DAG"
 
     def __init__(self, *, w_threshold: float = 0.3, standardize: bool = False,
                  forbidden_edges: Sequence[Edge] | None = None,
@@ -197,7 +224,22 @@ class Learner:
                     raise InputError(f"{self.name}: {kind} names {a!r}->{b!r}, not a column of {columns}")
         for a, b in self.forbidden_edges:
             allowed[index[a], index[b]] = False
+        required = self._required(columns)
+        if (required & ~allowed).any():
+            i, j = np.argwhere(required & ~allowed)[0]
+            raise InputError(f"{self.name}: {columns[i]!r}->{columns[j]!r} is both required and forbidden "
+                             "(or a self-loop)")
+        if self.output == "DAG" and not is_dag(required):
+            raise InputError(f"{self.name}: required_edges form a cycle, so no DAG can hold them all")
         return allowed
+
+    def _required(self, columns: list[str]) -> np.ndarray:
+        """The d x d mask of required edges (names checked by ``_allowed``)."""
+        index = {c: i for i, c in enumerate(columns)}
+        required = np.zeros((len(columns), len(columns)), dtype=bool)
+        for a, b in self.required_edges:
+            required[index[a], index[b]] = True
+        return required
 
     def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
         arr, columns = check_data(X, min_rows=self.min_rows)
@@ -209,14 +251,26 @@ class Learner:
         return arr, columns
 
     def _finish(self, W: np.ndarray, info: FitInfo, columns: list[str]) -> "Learner":
-        """Set the learned attributes from W: threshold, apply required edges, build the graph."""
+        """Set the learned attributes from W: threshold, add required edges, make a DAG, build
+        the graph.
+
+        The edges are the allowed entries with ``W != 0`` and ``|W| >= w_threshold`` (the rule of
+        NOTEARS, CausalNex and DAGMA, which zero ``|W| < w_threshold``), plus the required ones.
+        For a DAG learner whose graph still has a cycle, the threshold is raised to the smallest
+        t for which ``required + {|W| >= t}`` is acyclic, as GOLEM's and DAGMA's reference code do
+        (they drop the weakest edge until the graph is a DAG; here edges of equal |W| go
+        together), and t is recorded in ``info_.dag_threshold``.
+        """
         fitted = copy.copy(self)
         W = np.asarray(W, dtype=np.float64)
-        adjacency = (np.abs(W) > self.w_threshold).astype(np.int8)
-        index = {c: i for i, c in enumerate(columns)}
-        for a, b in self.required_edges:
-            adjacency[index[a], index[b]] = 1
-        np.fill_diagonal(adjacency, 0)
+        allowed = self._allowed(columns)
+        required = self._required(columns)
+        weight = np.abs(W)
+        kept = (W != 0) & (weight >= self.w_threshold) & allowed
+        if self.output == "DAG" and not is_dag(kept | required):
+            info.dag_threshold = dag_threshold(np.where(kept, weight, 0.0), required)
+            kept &= weight >= info.dag_threshold
+        adjacency = (kept | required).astype(np.int8)
         fitted.weights_ = W
         fitted.adjacency_ = adjacency
         fitted.columns_ = list(columns)

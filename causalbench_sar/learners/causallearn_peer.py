@@ -9,8 +9,10 @@ and ``graph[i, j] == -1`` mean i -> j, ``graph[i, j] == graph[j, i] == -1`` mean
 (undirected) and ``graph[i, j] == graph[j, i] == 1`` mean i <-> j (a PC collider conflict). Here
 ``adjacency[i, j] = 1`` means i -> j (rows causes, columns effects), and an undirected or
 bidirected edge is **both directions**: ``adjacency[i, j] = adjacency[j, i] = 1``. So the graph
-may have 2-cycles: SHD counts such an edge as one reversal when the truth has i -> j, and SID is
-NaN. ``weights_`` is that 0/1 adjacency as floats (neither method estimates weights), so
+may have 2-cycles, and the learners declare ``output = "CPDAG"``: a sweep scores them by the CPDAG
+rule of ``metrics.evaluate(as_cpdag=True)`` (against the truth's CPDAG, so an edge the data cannot
+orient is right when left undirected; SID is gadjid's parent adjustment distance), and
+``Learner._finish`` does not force them to a DAG. ``weights_`` is that 0/1 adjacency as floats (neither method estimates weights), so
 ``w_threshold`` changes nothing as long as it is below 1; ``info_.h`` is NOTEARS' h of it,
 positive exactly when an undirected edge is left, and ``info_.iterations`` counts GES's Insert and
 Delete steps (0 for PC).
@@ -49,6 +51,8 @@ def to_adjacency(graph: np.ndarray) -> np.ndarray:
 
 class _CausalLearnPeer(Learner):
     """A causal-learn search on the non-constant columns, mapped back into a d x d adjacency."""
+
+    output: ClassVar[str] = "CPDAG"
 
     # The causal-learn module and function that run the search.
     entry: ClassVar[tuple[str, str]] = ("", "")

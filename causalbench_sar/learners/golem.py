@@ -24,7 +24,8 @@ last 1000 steps, or the last half of a shorter run, at most ``tol``, default 1e-
 it is 2e-3 after 2000 steps and 1e-7..3e-5 after 8000), and the final h(W) is at most ``h_tol``. GOLEM's acyclicity is a soft
 penalty, so h does not go to 0: with lambda2 = 5 GOLEM-EV settles at h = 1e-4..8e-3 there (the
 same after 5e4 steps), GOLEM-NV at 1e-5..2e-4, and both threshold to DAGs; ``h_tol`` defaults
-to 1e-2.
+to 1e-2. Where the thresholded graph still has a cycle, the base class raises the threshold until
+it is a DAG (``Learner._finish``), the reference's ``threshold_till_dag`` step.
 """
 from __future__ import annotations
 

@@ -107,7 +107,9 @@ class NotearsLasso(Learner):
     The same augmented Lagrangian as ``notears-linear`` with loss l2, but on the raw (uncentred)
     data and with CausalNex's rho ceiling of 1e20. CausalNex has no default for beta; ours is 0.1.
     Its other defaults are CausalNex's: w_threshold 0, max_iter 100, h_tol 1e-8. The paper used
-    beta=0.01, w_threshold=0.8, max_iter=50.
+    beta=0.01, w_threshold=0.8, max_iter=50. At w_threshold 0 every nonzero weight is an edge,
+    and the tiny weights that h <= h_tol leaves on a cycle make the graph cyclic; the base class
+    then raises the threshold to the smallest value that gives a DAG (``info_.dag_threshold``).
     """
 
     name = "notears-lasso"
