@@ -99,7 +99,8 @@ def evaluate_run(run_dir: str | Path, belief: str = "true", *, episodes: int = 2
     batch.set_belief(lambda _features: shown)
     seeds = [train_.EVAL_SEED0 + i for i in range(episodes)]
     det = spec.eval_deterministic if deterministic is None else deterministic
-    played = train_.play(model, batch, seeds, deterministic=det)
+    with train_.torch_threads(1):
+        played = train_.play(model, batch, seeds, deterministic=det)
     out: dict[str, Any] = {"run": str(run_dir), "agent": spec.agent, "belief": belief, "episodes": episodes,
                            **train_.episode_scores(played, spec.max_steps)}
     goals = int(played["goal_reached"].sum())

@@ -9,9 +9,12 @@ settings override them. ``rl`` and ``tie`` default to ``sar-camera``; ``reproduc
   channels, and A2C runs the paper's hyperparameters. Position alone says where to push, so
   causal knowledge has little to add (see the README's RL section).
 * ``sar-camera``: a camera shows every object within radius 3 before it is touched, with its
-  features to every agent and its belief to the causal ones; each room side's object is drawn
+  features to every agent and its belief to the causal ones, on the map and in an egocentric
+  window (``local``) around the robot; each room side's object is drawn
   per episode (its movability follows the universe's mechanism, one entrance always open);
-  a bump into an immovable object costs ``immovable_penalty``. The non-causal agent sees the
+  a bump into an immovable object costs its step (of 800, with the eq. (1) reward falling per
+  step), and no more: a reward penalty (``immovable_penalty``) or more steps (``bump_steps``)
+  made learning fail or slow within the budget (README). The non-causal agent sees the
   same features without the belief, so it must learn the features -> movability map by RL.
   A2C takes more, smaller updates than the paper's (``a2c``) so that it learns within the
   default ``tie`` budget, and evaluation uses 256 fixed episodes. How each value was chosen is
@@ -43,12 +46,13 @@ SCENARIOS: dict[str, Scenario] = {
     "paper": Scenario("The paper's world and A2C: objects revealed by bumping, fixed room sides, free bumps, "
                       "features hidden from the policy.", "paper-2var-connected"),
     "sar-camera": Scenario(
-        "Camera of radius 3, room sides drawn per episode, a cost per immovable bump, features shown to every "
+        "Camera of radius 3 with an egocentric window, room sides drawn per episode, features shown to every "
         "agent and the belief to the causal ones; A2C with more, smaller updates; 256 evaluation episodes.",
         "paper-3var-two-parents",
-        {"view_radius": 3, "random_sides": True, "show_features": True, "immovable_penalty": 0.1,
+        {"view_radius": 3, "random_sides": True, "show_features": True, "immovable_penalty": 0.0,
          "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
-         "eval_episodes": 256, "stop_after": 0}),
+         "eval_episodes": 256, "stop_after": 0},
+        tie_timesteps=500_000, rate=3_800.0),
 }
 """The registry of scenarios by name."""
 

@@ -218,7 +218,7 @@ LearnerSpec = tuple[str, Mapping[str, Any]]
 
 
 def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, run_dir: str | Path,
-        scenario: str = "sar-camera", samples: Sequence[int] = (1, 2, 4, 8, 16), seeds: int = 5,
+        scenario: str = "sar-camera", samples: Sequence[int] = (2, 4, 8, 16, 32), seeds: int = 5,
         timesteps: int | None = None, objects: int = 18, online: bool = False,
         options: Mapping[str, Any] | None = None, backend: str = "local", jobs: int | None = None,
         scheduler: Any = None, progress: bool | None = None, report: bool = True,
@@ -281,8 +281,10 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
     return rows
 
 
-DEFAULT_LEARNER: LearnerSpec = ("notears-lasso", {"w_threshold": 0.8, "beta": 0.01, "max_iter": 50})
-"""The paper's learner and settings (CausalNex ``from_pandas_lasso``, Figs 3-8)."""
+DEFAULT_LEARNER: LearnerSpec = ("ges", {})
+"""GES (causal-learn, BIC): on paper-3var-two-parents it finds the collider texture -> movability
+<- shape from about 8 rows (SHD 2 at n = 2 to 0 from n = 32), where the paper's notears-lasso
+(w_threshold 0.8) keeps SHD 2 up to n = 64 (README)."""
 
 
 def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str) -> str:

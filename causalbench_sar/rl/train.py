@@ -613,12 +613,20 @@ def train(universe: str, *, run_dir: str | Path, scenario: str = "paper", timest
     eval_env = SearchAndRescueVecEnv(spec.eval_episodes, belief=belief, **spec.env_options())
     store = runs.RunStore(run_dir, KIND, spec.to_dict(), command=command,
                           details={"timesteps": timesteps, "env": _env_details(venv), **details})
-    old_threads = th.get_num_threads()
-    th.set_num_threads(threads)
-    try:
+    with torch_threads(threads):
         return _train(spec, store, venv, eval_env, timesteps, progress)
+
+
+@contextlib.contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``n`` torch intra-op threads (1 is fastest here for these small
+    networks; more threads spin against other processes on a shared machine)."""
+    old = th.get_num_threads()
+    th.set_num_threads(n)
+    try:
+        yield
     finally:
-        th.set_num_threads(old_threads)
+        th.set_num_threads(old)
 
 
 def _env_details(venv: SearchAndRescueVecEnv) -> dict[str, Any]:
