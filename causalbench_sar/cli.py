@@ -385,6 +385,10 @@ def rl(ctx: typer.Context,
        immovable_penalty: Optional[float] = typer.Option(
            None, "--immovable-penalty", help="Cost (>= 0) of each bump into an immovable object (default: the "
            "scenario's)."),
+       bump_steps: Optional[int] = typer.Option(None, "--bump-steps",
+                                                help="Extra steps (>= 0) each immovable bump costs (a time cost)."),
+       view_radius: Optional[int] = typer.Option(None, "--view-radius",
+                                                 help="Camera radius in cells (0: reveal only what is bumped)."),
        eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Timesteps between evaluations."),
        run_dir: Optional[Path] = typer.Option(None, "--run-dir", help="Where the model and curve go (resumes)."),
        ) -> None:
@@ -398,8 +402,8 @@ def rl(ctx: typer.Context,
     result = train.train(universe or scenarios.get(scenario).universe, scenario=scenario, run_dir=where,
                          objects=objects, agent=agent, learner=name, learner_params=params,
                          discovery_samples=discovery_samples, timesteps=timesteps, envs=envs, seed=seed,
-                         random_room=random_room, immovable_penalty=immovable_penalty, eval_every=eval_every,
-                         command=sys.argv)
+                         random_room=random_room, immovable_penalty=immovable_penalty, bump_steps=bump_steps,
+                         view_radius=view_radius, eval_every=eval_every, command=sys.argv)
     out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.summary.items()))
     out.print(f"stored in {result.run_dir}")
 

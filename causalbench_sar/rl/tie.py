@@ -291,14 +291,12 @@ def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str) -> str:
     """The plan in one line with its estimated wall time: timesteps over the measured rate of one
     run of its scenario (``Scenario.rate``, timesteps per second with evaluation and ablation,
     on one core of this 2-core machine) and the parallel workers."""
-    import os
-
-    workers = jobs or (os.cpu_count() or 1)
+    workers = jobs or executor.default_jobs()
     cost = sum(t.options["timesteps"] / scenarios.get(t.options.get("scenario", "paper")).rate for t in tasks)
-    where = f"{workers} local worker(s)" if backend != "dask" else "the Dask cluster's workers"
+    where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
     return (f"{len(tasks)} A2C runs, {sum(t.options['timesteps'] for t in tasks):,} timesteps in all; estimated "
-            f"{cost / min(workers, len(tasks)) / 60:.0f} min on {where}" + (" (at 2 workers)" if backend == "dask" else "")
-            + " (stored runs are skipped).")
+            f"{cost / max(1, min(workers, len(tasks))) / 60:.0f} min on {workers} {where} "
+            "(stored runs are skipped).")
 
 
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
