@@ -36,7 +36,11 @@ from matplotlib.ticker import MaxNLocator
 from . import metrics, runs, sweep, universes
 from .errors import InputError
 
-BASELINES: dict[str, str] = {"empty": "the empty graph", "random": "a random DAG"}
+BASELINES: dict[str, str] = {
+    "empty": "the empty graph",
+    "random": "a random DAG (edge probability fixed at its density, 0.5 by default, whatever the truth)",
+    "random-true-density": "a random DAG with the truth's edge density (a baseline that knows the true edge count)",
+}
 """Learners that are baselines, and how the report names them in sentences."""
 
 CURVE_METRICS = ("shd", "precision")
@@ -331,7 +335,8 @@ def _learner_order(summary: pd.DataFrame) -> list[str]:
 def _palette(labels: Sequence[str]) -> dict[str, Any]:
     learners_ = [lb for lb in labels if not _is_baseline(lb)]
     colours = dict(zip(learners_, sns.color_palette("colorblind", max(len(learners_), 1))))
-    return {**colours, **{lb: ("black" if lb.startswith("empty") else "0.45") for lb in labels if _is_baseline(lb)}}
+    grey = {"empty": "black", "random": "0.45", "random-true-density": "0.6"}
+    return {**colours, **{lb: grey.get(lb.split(" ")[0], "0.45") for lb in labels if _is_baseline(lb)}}
 
 
 def ranges(values: Sequence[float], grid: Sequence[float]) -> str:
@@ -355,7 +360,9 @@ def _span(values: Sequence[float]) -> str:
 # -- plots -----------------------------------------------------------------------------------
 
 def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False) -> None:
-    style = dict(ls="--" if label.startswith("empty") else ":", lw=1.6) if dashed else dict(ls="-", lw=1.8)
+    base = label.split(" ")[0]
+    line = {"empty": "--", "random-true-density": "-."}.get(base, ":")
+    style = dict(ls=line, lw=1.6) if dashed else dict(ls="-", lw=1.8)
     ax.plot(curve["n"], curve["mean"], color=colour, label=label, marker="" if dashed else "o", ms=3, **style)
     if not dashed:
         ax.fill_between(curve["n"], curve["ci_low"], curve["ci_high"], color=colour, alpha=0.15, lw=0)
@@ -364,7 +371,7 @@ def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool
 
 def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str]) -> Figure:
     """One universe: each metric against samples, every learner overlaid with its 95% CI band,
-    the baselines dashed (empty) and dotted (random) on the same axes."""
+    the baselines dashed (empty), dotted (random) and dash-dotted (random-true-density)."""
     order = _learner_order(summary[summary["U"] == U])
     colours = _palette(order)
     with _style():
@@ -763,7 +770,8 @@ def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | Non
              f"n = {ranges(grid, grid)} and {curves['replicate'].nunique()} dataset replicate(s) per n."
              + (f" Scale results: {len(found.scale)} rows." if len(found.scale) else ""),
              "Universes: " + ", ".join(dict.fromkeys(summary["U"])) + ".",
-             "Learners: " + ", ".join(_learner_order(summary)) + " (empty and random are baselines).",
+             "Learners: " + ", ".join(_learner_order(summary)) + ". Baselines: "
+             + "; ".join(f"{b} is {BASELINES[b]}" for b in BASELINES if b in set(summary["learner"])) + ".",
              CI_NOTE]
     if paper is not None:
         lines.append(f"This is a paper reproduction. The paper's SHD is {paper['shd_metric']} and its "
@@ -774,9 +782,10 @@ def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | Non
 
 def _curves_section(summary: pd.DataFrame, out_dir: Path) -> str:
     parts = [_p("Each universe's directed SHD and edge precision against the number of samples, every "
-                "learner overlaid with its 95% CI band; the empty graph is dashed (black) and a random "
-                "DAG dotted (grey) on the same axes (baselines as mean lines only; their values are "
-                "tabulated under Baselines).")]
+                "learner overlaid with its 95% CI band; the empty graph is dashed (black), random (fixed "
+                "density) dotted (grey) and random-true-density (the truth's density) dash-dotted (light "
+                "grey) on the same axes (baselines as mean lines only; their values are tabulated under "
+                "Baselines).")]
     present = [m for m in CURVE_METRICS if m in set(summary["metric"])]
     for i, U in enumerate(dict.fromkeys(summary["U"]), 1):
         parts.append(f"<h3>{esc(U)}</h3>")
@@ -868,6 +877,10 @@ def _baselines_section(summary: pd.DataFrame, rows: pd.DataFrame, paper: Mapping
                         "universe's true graph (an empty prediction does not depend on the data).", "note"))
     if not (rows["learner"] == "random").any():
         parts.append(_p("This run has no random-DAG baseline (add --learner random).", "note"))
+    parts.append(_p("random is " + BASELINES["random"] + "; random-true-density is "
+                    + BASELINES["random-true-density"] + ", so it is the harder baseline: in a world "
+                    "whose truth joins every pair it always returns the true skeleton, and in one with no "
+                    "edge the truth itself."))
     parts.append(paragraphs(baseline_findings(summary, names)))
     notes = empty_notes(summary, [m for m in SUMMARY_METRICS if m in set(summary["metric"])])
     if notes:

@@ -5,7 +5,8 @@ Figs 3-7: the five paper universes, n = 1..30, 10 datasets per n, CausalNex's
 max_iter 50), scored by the skeleton SHD and the paper's "precision" (cdt's AUPR of the
 undirected skeletons, the metric ``paper_precision``). Beside it run the corrected metrics
 (directed SHD, edge precision: every row carries every metric), the modern learners of the bank
-that fit the time budget, and the ``empty`` and ``random`` baselines.
+that fit the time budget, and the ``empty``, ``random`` (a random DAG of fixed density 0.5) and
+``random-true-density`` (a random DAG with the truth's edge density) baselines.
 
 Fig 8: ``paper-scaling`` (continuous uniform nodes, Node_1 += Node_0) at 2..9 nodes (the
 figure's range; ``max_nodes=19`` gives the original script's 0.9 variant's range), n = 1..29,
@@ -27,7 +28,7 @@ PAPER_LEARNER = ("notears-lasso", {"w_threshold": 0.8, "beta": 0.01, "max_iter":
 PAPER_UNIVERSES = ("paper-2var-connected", "paper-2var-independent", "paper-3var-one-parent",
                    "paper-3var-two-parents", "paper-3var-independent")
 MODERN_LEARNERS: tuple[tuple[str, dict[str, Any]], ...] = (("notears-linear", {}), ("sortnregress", {}))
-BASELINES: tuple[tuple[str, dict[str, Any]], ...] = (("empty", {}), ("random", {}))
+BASELINES: tuple[tuple[str, dict[str, Any]], ...] = (("empty", {}), ("random", {}), ("random-true-density", {}))
 FIG8_TARGETS = ("paper_precision>=0.75", "paper_precision>=0.9")
 
 

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from CausalDisco.baselines import r2_sort_regress, var_sort_regress
 
-from causalbench_sar import universes
+from causalbench_sar import sweep, universes
 from causalbench_sar.errors import InputError
 from causalbench_sar.learners import get
 
@@ -119,6 +119,24 @@ def test_random_dag_density():
     default = get("random", seed=2)
     share = np.mean([default.fit(X).adjacency_.sum() / pairs for _ in range(300)])
     assert share == pytest.approx(0.5, abs=0.03)
+
+
+def test_random_baseline_does_not_know_the_truth_and_random_true_density_does(tmp_path):
+    """In a sweep, ``random`` keeps its fixed density (0.5) in every world, while
+    ``random-true-density`` takes the truth's: 0 in an independent world (so it returns the truth
+    itself) and 1 in the connected 2-variable world (so it always returns the true skeleton)."""
+    spec = sweep.SweepSpec(universes=[("paper-2var-independent", {}), ("paper-2var-connected", {})],
+                           learners=[("random", {}), ("random-true-density", {})],
+                           samples=[5], datasets=40, seed=1)
+    rows = sweep.run(spec, tmp_path / "r", backend="serial", progress=False)
+    mean = rows.groupby(["universe", "learner"])[["nnz", "shd_skeleton"]].mean()
+    knows = mean.xs("random-true-density", level="learner")
+    assert knows.loc["paper-2var-independent", "nnz"] == 0
+    assert knows.loc["paper-2var-connected", "shd_skeleton"] == 0
+    blind = mean.xs("random", level="learner")
+    # one pair, an edge with probability 0.5: about 20 of 40 datasets either way (binomial sd 3.2)
+    assert 0.25 <= blind.loc["paper-2var-independent", "nnz"] <= 0.75
+    assert 0.25 <= blind.loc["paper-2var-connected", "shd_skeleton"] <= 0.75
 
 
 def test_random_dag_respects_forbidden_edges_and_fit_many():

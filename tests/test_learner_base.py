@@ -106,7 +106,7 @@ def test_required_edges_must_fit_in_a_dag_and_not_be_forbidden():
 
 
 FAST_DAG_LEARNERS = ("notears-linear", "notears-lasso", "notears-mixed", "golem-ev", "golem-nv",
-                     "sortnregress", "r2-sortnregress", "empty", "random")
+                     "sortnregress", "r2-sortnregress", "empty", "random", "random-true-density")
 
 
 @pytest.mark.filterwarnings("ignore::causalbench_sar.learners.NotConvergedWarning")

@@ -185,6 +185,14 @@ def test_statement_where_a_learner_loses_to_the_empty_graph(curve_report):
     assert sentence in text
 
 
+def test_both_random_baselines_are_labelled_for_what_they_know(curve_report):
+    _, text = curve_report
+    assert report.esc(f"random is {report.BASELINES['random']}") in text
+    assert report.esc(f"random-true-density is {report.BASELINES['random-true-density']}") in text
+    assert "whatever the truth" in report.BASELINES["random"]
+    assert "knows the true edge count" in report.BASELINES["random-true-density"]
+
+
 def test_findings_follow_the_data():
     """Turn the learner into the truth everywhere: it still never beats the empty graph on
     precision (1 is the best an empty prediction can get), and it beats it on SHD in the world

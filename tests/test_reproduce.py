@@ -20,7 +20,8 @@ def test_small_reproduction_runs_and_reports_against_the_paper(tmp_path):
     root = reproduce.discovery(tmp_path / "run", datasets=1, max_nodes=3, jobs=1, progress=False)
     assert runs.read_manifest(root)["kind"] == "reproduce-discovery"
     curves = runs.load(root / "curves")
-    assert set(curves["learner"]) == {"notears-lasso", "notears-linear", "sortnregress", "empty", "random"}
+    assert set(curves["learner"]) == {"notears-lasso", "notears-linear", "sortnregress", "empty", "random",
+                                      "random-true-density"}
     # the paper's learner accepts one row, as CausalNex does, so n = 1 is scored
     lasso_n1 = curves[(curves.learner == "notears-lasso") & (curves.n == 1)]
     assert len(lasso_n1) == 5 and (lasso_n1["error"] == "").all()

@@ -24,6 +24,7 @@ ALIASES: dict[str, str] = {
     "r2-sortnregress": "baselines:R2SortnRegress",
     "empty": "baselines:Empty",
     "random": "baselines:RandomDAG",
+    "random-true-density": "baselines:RandomTrueDensity",
     # Reference peers: CausalNex in its own venv (make causalnex-venv), through a subprocess.
     "causalnex-lasso": "causalnex_peer:CausalNexLasso",
     "causalnex-notears": "causalnex_peer:CausalNexNotears",

@@ -1,4 +1,5 @@
-"""Baselines: sort-and-regress (Reisach et al.), the empty graph and a random DAG.
+"""Baselines: sort-and-regress (Reisach et al.), the empty graph and two random DAGs (one with a
+fixed density, one with the truth's).
 
 ``sortnregress`` and ``r2-sortnregress`` order the variables by a score, then regress each
 variable on all of its predecessors in that order with a BIC-tuned lasso (the CausalDisco
@@ -25,7 +26,7 @@ Three things around the CausalDisco call, all documented on the classes:
 from __future__ import annotations
 
 import warnings
-from typing import Callable, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 from scipy.linalg import LinAlgWarning
@@ -123,24 +124,23 @@ class Empty(Learner):
 
 
 class RandomDAG(Learner):
-    """A random DAG that ignores the data: a uniform random order, then each allowed pair gets
-    an edge, pointing along the order, with probability ``density``.
+    """A random DAG that ignores the data and the truth: a uniform random order, then each
+    allowed pair gets an edge, pointing along the order, with probability ``density``.
 
-    ``density`` is the expected fraction of the d(d-1)/2 pairs joined by an edge; a sweep fills
-    in the truth's density, ``edges / (d(d-1)/2)``, when it is None (``from_truth``). A plain
-    fit with ``None`` uses 0.5, the choice
-    that makes every skeleton equally likely. Edge weights are 1. The learner holds one random
-    stream seeded by ``seed``: successive fits draw successive DAGs (so ``deterministic`` is
-    False), and the same seed gives the same sequence of DAGs.
+    ``density`` (default 0.5, the choice that makes every skeleton equally likely) is the
+    expected fraction of the d(d-1)/2 pairs joined by an edge; it is fixed, whatever the true
+    graph, so the baseline knows nothing of the answer (``random-true-density`` is the one that
+    knows the truth's edge count). Edge weights are 1. The learner holds one random stream seeded
+    by ``seed``: successive fits draw successive DAGs (so ``deterministic`` is False), and the
+    same seed gives the same sequence of DAGs.
     """
 
     name: ClassVar[str] = "random"
-    description: ClassVar[str] = "random order, Bernoulli(density) edges along it"
+    description: ClassVar[str] = "random order, Bernoulli(density) edges along it; density fixed (0.5), not the truth's"
     deterministic: ClassVar[bool] = False
     min_rows: ClassVar[int] = 1
-    from_truth: ClassVar[tuple[str, ...]] = ("density",)
 
-    def __init__(self, *, density: float | None = None, seed: int | None = 0, w_threshold: float = 0.3,
+    def __init__(self, *, density: float | None = 0.5, seed: int | None = 0, w_threshold: float = 0.3,
                  standardize: bool = False, forbidden_edges=None, required_edges=None) -> None:
         super().__init__(w_threshold=w_threshold, standardize=standardize,
                          forbidden_edges=forbidden_edges, required_edges=required_edges)
@@ -160,3 +160,21 @@ class RandomDAG(Learner):
         forward = rank[:, None] < rank[None, :]
         edges = (self._rng.random((d, d)) < p) & forward & allowed
         return edges.astype(np.float64), FitInfo()
+
+
+class RandomTrueDensity(RandomDAG):
+    """The random DAG of ``random`` with the truth's edge density: a baseline that knows how many
+    edges the answer has. A sweep fills in ``density = edges / (d(d-1)/2)`` of the true graph
+    (``from_truth``) when it is None (the default); a plain fit with None uses 0.5.
+
+    In a world whose truth joins every pair (paper-2var-connected) it always returns the true
+    skeleton, and in a world with no edge it returns the truth itself, so beating it shows more
+    than beating ``random`` does.
+    """
+
+    name: ClassVar[str] = "random-true-density"
+    description: ClassVar[str] = "random order, Bernoulli edges at the true graph's density (knows the edge count)"
+    from_truth: ClassVar[tuple[str, ...]] = ("density",)
+
+    def __init__(self, *, density: float | None = None, **kwargs: Any) -> None:
+        super().__init__(density=density, **kwargs)
