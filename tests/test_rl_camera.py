@@ -13,15 +13,11 @@ from causalbench_sar.errors import InputError
 from causalbench_sar.rl import ENV_ID
 from causalbench_sar.rl.env import (ENTRANCE_LETTERS, FREE, ROOM_LETTERS, SearchAndRescueEnv, grid_channels,
                                     view_offsets)
-from causalbench_sar.rl.vec_env import SearchAndRescueVectorEnv
+from support import replay_count
 
 CAMERA = dict(view_radius=3, random_sides=True, universe="paper-3var-two-parents")
 UP, DOWN, LEFT, RIGHT = range(4)
 N_ROOM = len(ROOM_LETTERS)
-
-
-def same(a, b) -> bool:
-    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def disk(env: SearchAndRescueEnv, at: int, radius: int) -> set[int]:
@@ -146,26 +142,7 @@ def test_check_env_passes_with_camera(mode):
                                                                     immovable_penalty=0.1, num_objects=6,
                                                                     bump_steps=3)])
 def test_vector_env_replays_single_env_with_camera(options):
-    seeds = [11, 0, 7, 123, 5]
-    venv = SearchAndRescueVectorEnv(len(seeds), **options)
-    singles = [SearchAndRescueEnv(**options) for _ in seeds]
-    obs, _ = venv.reset(seed=seeds)
-    for i, (env, sd) in enumerate(zip(singles, seeds)):
-        assert same({k: v[i] for k, v in obs.items()}, env.reset(seed=sd)[0])
-    rng = np.random.default_rng(0)
-    episodes = 0
-    for _ in range(200):
-        actions = rng.integers(0, 4, len(seeds))
-        obs, reward, term, trunc, infos = venv.step(actions)
-        for i, env in enumerate(singles):
-            o, r, te, tr, info = env.step(actions[i])
-            assert (r, te, tr) == (reward[i], term[i], trunc[i])
-            if te or tr:
-                episodes += 1
-                assert same(infos["final_obs"][i], o)
-                o, _ = env.reset()
-            assert same({k: v[i] for k, v in obs.items()}, o)
-    assert episodes >= len(seeds)
+    assert replay_count(options, steps=200) >= 5
 
 
 @pytest.mark.parametrize("options, words", [(dict(view_radius=-1), "view_radius"), (dict(view_radius=20), "view_radius"),

@@ -16,6 +16,7 @@ from causalbench_sar.rl import ENV_ID
 from causalbench_sar.rl.env import (GOAL, MOVABLE_LETTERS, ROOM_LETTERS, SearchAndRescueEnv, episode_frames,
                                     goal_reward, grid_channels, observe, save_strip_png)
 from causalbench_sar.rl.vec_env import SearchAndRescueVecEnv, SearchAndRescueVectorEnv
+from support import as_rows, replay_count, same
 
 UP, DOWN, LEFT, RIGHT = range(4)
 N_ROOM = len(ROOM_LETTERS)
@@ -40,16 +41,6 @@ def place(env: SearchAndRescueEnv, r: int, c: int, movable: bool) -> int:
     s.occ[0, cell(env, r, c)] = slot
     s.movable[0, slot] = movable
     return slot
-
-
-def as_rows(obs, i):
-    return {k: v[i] for k, v in obs.items()} if isinstance(obs, dict) else obs[i]
-
-
-def same(a, b) -> bool:
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
-    return np.array_equal(a, b)
 
 
 # -- Gymnasium API ---------------------------------------------------------------------------------
@@ -277,29 +268,7 @@ def test_paper_codes():
                                      dict(num_objects=6, max_steps=25, random_room=True, observation="paper",
                                           universe="paper-3var-two-parents", immovable_penalty=0.1)])
 def test_vector_env_replays_single_env(options):
-    seeds = [11, 0, 7, 123, 5]
-    venv = SearchAndRescueVectorEnv(len(seeds), **options)
-    singles = [SearchAndRescueEnv(**options) for _ in seeds]
-    obs, _ = venv.reset(seed=seeds)
-    for i, (env, sd) in enumerate(zip(singles, seeds)):
-        assert same(as_rows(obs, i), env.reset(seed=sd)[0])
-    rng = np.random.default_rng(0)
-    episodes = 0
-    for _ in range(150):
-        actions = rng.integers(0, 4, len(seeds))
-        obs, reward, term, trunc, infos = venv.step(actions)
-        for i, env in enumerate(singles):
-            o, r, te, tr, info = env.step(actions[i])
-            assert (r, te, tr) == (reward[i], term[i], trunc[i])
-            assert venv.batch.interaction_rows[i] == info["interaction_row"]
-            if te or tr:
-                episodes += 1
-                assert same(infos["final_obs"][i], o)
-                for k in ("goal_reached", "steps", "movable_interactions", "immovable_interactions"):
-                    assert infos[k][i] == info[k]
-                o, _ = env.reset()
-            assert same(as_rows(obs, i), o)
-    assert episodes >= 2 * len(seeds)
+    assert replay_count(options, steps=150) >= 10
 
 
 def test_sb3_vec_env_api_and_autoreset():
