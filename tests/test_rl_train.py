@@ -226,3 +226,18 @@ def test_tie_gives_the_same_rows_on_dask(tmp_path):
     key = serial.drop(columns=timing).sort_values("cell").reset_index(drop=True)
     assert "online-s0" in set(key["cell"]) and key.loc[key["cell"] == "online-s0", "shd"].notna().all()
     pd.testing.assert_frame_equal(key, dask.drop(columns=timing).sort_values("cell").reset_index(drop=True))
+
+
+@pytest.mark.parametrize("budget, backend", [("paper", "dask"), ("medium", "local"), ("small", "local")])
+def test_reproduce_rl_budgets_pick_their_backend(tmp_path, monkeypatch, budget, backend):
+    seen = {}
+
+    def fake(fn, tasks, *, backend, jobs=None, scheduler=None):
+        seen["backend"], seen["timesteps"] = backend, {t.options["timesteps"] for t in tasks}
+        seen["scenario"] = {t.options["scenario"] for t in tasks}
+        return iter(())
+
+    monkeypatch.setattr(tie.executor, "run_tasks", fake)
+    tie.reproduce_rl(tmp_path / "r", budget=budget, tables=["I", "II"], progress=False, report=False)
+    assert seen["backend"] == backend and seen["scenario"] == {"paper"}
+    assert seen["timesteps"] == {tie.BUDGETS[budget]["timesteps"]["I"]}
