@@ -337,12 +337,18 @@ def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
     return index
 
 
+MinDatasets = Annotated[Optional[int], typer.Option(
+    "--min-datasets", help="Fewest fitted datasets a point needs to count for first n and stable n "
+                           "(drawn filled); default: all of them.")]
+
+
 @app.command("report")
 def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
                out_dir: Optional[Path] = typer.Option(None, "--out", help="Default: reports/<run name>."),
+               min_datasets: MinDatasets = None,
                ) -> None:
     """Write index.html and PNG figures for a run."""
-    _report(run_dir, out_dir)
+    _report(run_dir, out_dir, min_success=min_datasets)
 
 
 @reproduce_app.command("discovery")
@@ -354,13 +360,15 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
                         jobs: Jobs = None,
                         backend: Backend = "local",
                         scheduler: Scheduler = None,
+                        min_datasets: MinDatasets = None,
                         ) -> None:
     """Figs 3-8: the paper's learner and metrics beside corrected metrics, modern learners and baselines."""
     from . import reproduce
 
     where = reproduce.discovery(run_dir, datasets=datasets, seed=seed, backend=backend, jobs=jobs,
                                 scheduler=scheduler, command=sys.argv)
-    _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)")
+    _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)",
+            min_success=min_datasets)
 
 
 rl_app = typer.Typer(help="Train an A2C agent in the SAR env (no subcommand), or evaluate a trained one.")

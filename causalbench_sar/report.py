@@ -215,14 +215,16 @@ class Runs:
 
 
 SCALE_COLUMNS = ["universe", "param", "value", "learner", "learner_params", "metric", "op", "target",
-                 "n", "ci_low", "ci_high", "datasets"]
+                 "n", "ci_low", "ci_high", "datasets", "excluded"]
 
 
 def scale_table(result: pd.DataFrame) -> pd.DataFrame:
     """A ``sweep.samples_to_target`` result in the report's long form: its parameter column
     (such as ``nodes``) becomes ``param`` (the name) and ``value``, giving ``SCALE_COLUMNS``."""
     fixed = {"universe", "learner", "learner_params", "metric", "op", "target", "n", "ci_low",
-             "ci_high", "datasets"}
+             "ci_high", "datasets", "excluded"}
+    if "excluded" not in result.columns:
+        result = result.assign(excluded="")
     extra = [c for c in result.columns if c not in fixed]
     if len(extra) != 1 or not fixed <= set(result.columns):
         raise InputError("scale: expected a sweep.samples_to_target table (universe, PARAM, learner, "
@@ -232,12 +234,12 @@ def scale_table(result: pd.DataFrame) -> pd.DataFrame:
     return out[SCALE_COLUMNS].reset_index(drop=True)
 
 
-def collect(run_dir: str | os.PathLike[str]) -> Runs:
+def collect(run_dir: str | os.PathLike[str], *, min_success: int | None = None) -> Runs:
     """Read a run directory, or a directory holding runs (any depth), into a ``Runs``.
 
     A scale run (manifest kind ``scale`` with ``scale: {param, target}``; ``target`` may be a list)
-    contributes its ``samples_to_target`` tables; its rows join ``rows``. Manifests without
-    results (such as a reproduction's own) are kept for the metadata.
+    contributes its ``samples_to_target`` tables (``min_success`` passes to it); its rows join
+    ``rows``. Manifests without results (such as a reproduction's own) are kept for the metadata.
     """
     root = Path(run_dir)
     paths = sorted({p.parent for p in root.glob(f"**/{runs.MANIFEST}")} |
@@ -252,7 +254,8 @@ def collect(run_dir: str | os.PathLike[str]) -> Runs:
             targets = info.get("target", [])
             for target in [targets] if isinstance(targets, str) else targets:
                 scales.append(scale_table(sweep.samples_to_target(rows, target, by=info["param"],
-                                                                  seed=int(manifest.get("seed") or 0))))
+                                                                  seed=int(manifest.get("seed") or 0),
+                                                                  min_success=min_success)))
         else:
             curve_parts.append(rows)
     if not loaded:
@@ -311,7 +314,7 @@ def summary_table(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int 
                 continue
             truth = uni.true_adjacency()
             scores = metrics.evaluate(truth, np.zeros(truth.shape))
-            extra += [(u, up, "empty", "{}", int(n), m, scores[m], 0.0, scores[m], scores[m], 0, 0, 0)
+            extra += [(u, up, "empty", "{}", int(n), m, scores[m], 0.0, scores[m], scores[m], 0, 0, 0, 0, 0)
                       for n in sorted(group["n"].unique()) for m in present]
         summary = pd.concat([summary, pd.DataFrame(extra, columns=summary.columns)], ignore_index=True)
     return _label(summary)
@@ -359,17 +362,27 @@ def _span(values: Sequence[float]) -> str:
 
 # -- plots -----------------------------------------------------------------------------------
 
-def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False) -> None:
+def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False,
+          min_success: int | None = None) -> None:
+    """One curve: its mean line with its CI band (a baseline: the line alone). Points resting on
+    fewer successful datasets than ``min_success`` (default: all) are drawn hollow, and every
+    point with a failed dataset also gets a cross."""
     base = label.split(" ")[0]
     line = {"empty": "--", "random-true-density": "-."}.get(base, ":")
     style = dict(ls=line, lw=1.6) if dashed else dict(ls="-", lw=1.8)
     ax.plot(curve["n"], curve["mean"], color=colour, label=label, marker="" if dashed else "o", ms=3, **style)
     if not dashed:
         ax.fill_between(curve["n"], curve["ci_low"], curve["ci_high"], color=colour, alpha=0.15, lw=0)
+    if "successes" in curve.columns and len(curve):
+        low = curve[~sweep.eligible(curve, min_success)]
+        ax.plot(low["n"], low["mean"], ls="", marker="o", ms=6, mfc="white", mec=colour, mew=1.3)
+        failed = curve[curve["successes"] < curve["datasets"]]
+        ax.plot(failed["n"], failed["mean"], ls="", marker="x", ms=4, color=colour)
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
 
 
-def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str]) -> Figure:
+def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str], *,
+                  min_success: int | None = None) -> Figure:
     """One universe: each metric against samples, every learner overlaid with its 95% CI band,
     the baselines dashed (empty), dotted (random) and dash-dotted (random-true-density)."""
     order = _learner_order(summary[summary["U"] == U])
@@ -381,7 +394,7 @@ def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str]) ->
             for L in order:
                 curve = _curve(summary, U, L, metric)
                 if len(curve):
-                    _band(ax, curve, colours[L], L, dashed=_is_baseline(L))
+                    _band(ax, curve, colours[L], L, dashed=_is_baseline(L), min_success=min_success)
             ax.set_xlabel("samples n")
             ax.set_ylabel(metric)
             ax.set_title(f"{metric} ({BETTER_WORD[metrics.BETTER.get(metric, 'neither')]})", fontsize=10)
@@ -396,7 +409,8 @@ BETTER_WORD = {"higher": "higher is better", "lower": "lower is better", "neithe
 
 
 def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd: str, precision: str,
-                paper: Mapping[str, Any] | None = None, variables: Mapping[str, int | None] | None = None) -> Figure:
+                paper: Mapping[str, Any] | None = None, variables: Mapping[str, int | None] | None = None,
+                *, min_success: int | None = None) -> Figure:
     """The paper's view: one panel per universe, ``shd`` on the left axis and ``precision`` on the
     right against samples, for one learner (CI bands), the empty baseline thin and dashed; with
     ``paper``, its stated stable point and values for the universe's variable count as markers."""
@@ -415,7 +429,7 @@ def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd:
             for axis, metric, colour in ((ax, shd, c_shd), (right, precision, c_prec)):
                 curve = _curve(summary, U, learner, metric)
                 if len(curve):
-                    _band(axis, curve, colour, f"{learner}: {metric}")
+                    _band(axis, curve, colour, f"{learner}: {metric}", min_success=min_success)
                 base = _curve(summary, U, "empty", metric)
                 if len(base):
                     axis.plot(base["n"], base["mean"], color=colour, ls="--", lw=1, alpha=0.7,
@@ -605,8 +619,21 @@ def empty_notes(summary: pd.DataFrame, metric_names: Sequence[str]) -> list[str]
     return out
 
 
+LEFT_OUT = "left out of first n and stable n (failed fits)"
+
+
+def left_out(summary: pd.DataFrame, min_success: int | None = None) -> pd.DataFrame:
+    """Per curve (columns ``U``, ``L``, ``LEFT_OUT``): the points with fewer successful datasets
+    than ``min_success`` (default: all), with their counts (``sweep.eligible``)."""
+    one = summary[summary["metric"] == summary["metric"].iloc[0]] if len(summary) else summary
+    out = [(U, L, sweep.excluded_points(g.sort_values("n"), sweep.eligible(g.sort_values("n"), min_success)))
+           for (U, L), g in one.groupby(["U", "L"], sort=False)]
+    return pd.DataFrame(out, columns=["U", "L", LEFT_OUT])
+
+
 def targets_tables(summary: pd.DataFrame, targets: Sequence[tuple[str, str, float]],
-                   stable: Sequence[str]) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]]:
+                   stable: Sequence[str], *, min_success: int | None = None
+                   ) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]]:
     """Per (universe, learner): the first n reaching each target (``sweep.first_reaching``), and
     the n from which each ``stable`` metric's mean curve stays within ``STABLE_TOL`` of its final
     value (``sweep.stable_from``), as one table, plus learners x universes tables for the plots."""
@@ -616,16 +643,19 @@ def targets_tables(summary: pd.DataFrame, targets: Sequence[tuple[str, str, floa
     panels = []
     for metric, op, value in [t for t in targets if t[0] in have]:
         col = f"first n: {metric} {op} {fmt(value)}"
-        hit = _label(sweep.first_reaching(summary, metric, value, op))[keys + ["n"]].rename(columns={"n": col})
+        hit = _label(sweep.first_reaching(summary, metric, value, op, min_success=min_success))
+        hit = hit[keys + ["n"]].rename(columns={"n": col})
         table_ = table_.merge(hit, on=keys, how="left")
         panels.append((col, table_.pivot(index="L", columns="U", values=col)))
     for metric in [m for m in stable if m in have]:
         tol = STABLE_TOL.get(metric, 0.05)
         col = f"stable from n: {metric} (±{fmt(tol)})"
-        st = _label(sweep.stable_from(summary, metric, tol))[keys + ["n", "final"]]
+        st = _label(sweep.stable_from(summary, metric, tol, min_success=min_success))[keys + ["n", "final"]]
         st = st.rename(columns={"n": col, "final": f"final {metric}"})
         table_ = table_.merge(st, on=keys, how="left")
         panels.append((col, table_.pivot(index="L", columns="U", values=col)))
+    if panels:
+        table_ = table_.merge(left_out(summary, min_success), on=keys, how="left")
     u_order = list(dict.fromkeys(summary["U"]))
     l_order = _learner_order(summary)
     panels = [(t, w.reindex(index=[L for L in l_order if L in w.index], columns=u_order)) for t, w in panels]
@@ -664,7 +694,7 @@ def _compare(ours: float, paper: float, lo: float = math.nan, hi: float = math.n
 
 
 def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.DataFrame,
-                     paper: Mapping[str, Any]) -> pd.DataFrame:
+                     paper: Mapping[str, Any], *, min_success: int | None = None) -> pd.DataFrame:
     """Each of the paper's stated numbers beside ours, with a computed verdict.
 
     - first n reaching the target: from the scale results (node count = variables; verdict by
@@ -697,7 +727,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
                 _compare(float(r.n), n_paper, float(r.ci_low), float(r.ci_high), later=("later", "earlier")))
         for U, L, u, lrn, _ in [p for p in pairs if p[4] == d]:
             part = paper_u[(paper_u["U"] == U) & (paper_u["L"] == L)]
-            first = float(sweep.first_reaching(part, prec, target, ">=")["n"].iloc[0])
+            first = float(sweep.first_reaching(part, prec, target, ">=", min_success=min_success)["n"].iloc[0])
             ours = f"{fmt(first)} ({prec} >= {fmt(target)}, learner {L})"
             fits = curves[(curves["universe"] == u) & (curves["learner"] == lrn) & (curves["n"] == n_paper)]
             if not (fits["error"] == "").any():
@@ -707,7 +737,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
     for d, n_paper in paper["stable_n"].items():
         for U, L, _, _, _ in [p for p in pairs if p[4] == d]:
             part = paper_u[(paper_u["U"] == U) & (paper_u["L"] == L)]
-            points = [float(sweep.stable_from(part, m, STABLE_TOL.get(m, 0.05))["n"].iloc[0])
+            points = [float(sweep.stable_from(part, m, STABLE_TOL.get(m, 0.05), min_success=min_success)["n"].iloc[0])
                       for m in (shd, prec) if m in set(part["metric"])]
             ours_n = max(points) if points else math.nan
             text = fmt(ours_n) + (" (only at the largest sampled n)" if grid and ours_n == grid[-1] else "")
@@ -780,16 +810,43 @@ def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | Non
     return paragraphs(lines)
 
 
-def _curves_section(summary: pd.DataFrame, out_dir: Path) -> str:
+def _failure_lines(summary: pd.DataFrame, min_success: int | None) -> list[str]:
+    """One sentence per curve with failed fits: at which n, how many datasets were fitted, and
+    which points are left out of first n and stable n."""
+    one = summary[summary["metric"] == summary["metric"].iloc[0]] if len(summary) else summary
+    lines = []
+    for (U, L), g in one.groupby(["U", "L"], sort=False):
+        g = g.sort_values("n")
+        bad = g[g["successes"] < g["datasets"]]
+        if not len(bad):
+            continue
+        ok = sweep.eligible(g, min_success)
+        counts = "; ".join(f"n = {fmt(r.n)}: {r.successes} of {r.datasets}" for r in bad.itertuples())
+        out = g.loc[~ok, "n"].tolist()
+        lines.append(f"{L} in {U}: datasets fitted {counts}. "
+                     + (f"Drawn hollow and left out of first n and stable n: n = {ranges(out, g['n'].tolist())}."
+                        if out else "Every such point still has the minimum number of datasets."))
+    return lines
+
+
+def _curves_section(summary: pd.DataFrame, out_dir: Path, min_success: int | None = None) -> str:
     parts = [_p("Each universe's directed SHD and edge precision against the number of samples, every "
                 "learner overlaid with its 95% CI band; the empty graph is dashed (black), random (fixed "
                 "density) dotted (grey) and random-true-density (the truth's density) dash-dotted (light "
                 "grey) on the same axes (baselines as mean lines only; their values are tabulated under "
                 "Baselines).")]
+    need = "every dataset" if min_success is None else f"at least {min_success} datasets"
+    parts.append(_p(f"A point is drawn hollow when fewer than {need} of its datasets were fitted (the "
+                    "mean then rests on the fits that succeeded) and is left out of first n and stable n; "
+                    "a cross marks every point with a failed fit."))
+    failures = _failure_lines(summary, min_success)
+    if failures:
+        parts.append("<h3>Points with failed fits</h3>" + paragraphs(failures, "note"))
     present = [m for m in CURVE_METRICS if m in set(summary["metric"])]
     for i, U in enumerate(dict.fromkeys(summary["U"]), 1):
         parts.append(f"<h3>{esc(U)}</h3>")
-        parts.append(_fig(curves_figure(summary, U, present), out_dir, f"curves-{i}-{slug(U)}",
+        parts.append(_fig(curves_figure(summary, U, present, min_success=min_success), out_dir,
+                          f"curves-{i}-{slug(U)}",
                           f"{' and '.join(present)} against samples in {U}",
                           f"{U}: {', '.join(present)} against samples. {CI_NOTE}"))
     return "".join(parts)
@@ -811,7 +868,8 @@ def _paper_panels(summary: pd.DataFrame) -> list[str]:
     return paper_u or list(figs)
 
 
-def _twin_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, Any] | None) -> str:
+def _twin_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, Any] | None,
+                  min_success: int | None = None) -> str:
     shd, prec = (paper["shd_metric"], paper["precision_metric"]) if paper else CURVE_METRICS
     if not {shd, prec} <= set(summary["metric"]):
         return _p(f"This run has no {shd} or {prec} values to draw.")
@@ -826,21 +884,25 @@ def _twin_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, Any]
     if paper is not None:
         text += " Diamonds on the dotted line are the paper's stated stable point and its values there."
     caption = "; ".join(names[U] for U in panels) + f". {CI_NOTE}"
-    return _p(text) + _fig(twin_figure(summary, panels, learner, shd, prec, paper, variables), out_dir,
+    return _p(text) + _fig(twin_figure(summary, panels, learner, shd, prec, paper, variables,
+                                       min_success=min_success), out_dir,
                            "paper-view", f"{shd} and {prec} against samples for {learner}", caption)
 
 
-def _targets_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, Any] | None) -> str:
+def _targets_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, Any] | None,
+                     min_success: int | None = None) -> str:
     targets = [TARGET]
     stable = list(CURVE_METRICS)
     if paper is not None:
         targets.append((paper["precision_metric"], ">=", float(paper["target"])))
         stable = [paper["shd_metric"], paper["precision_metric"]]
     targets = list(dict.fromkeys(targets))
-    wide, panels = targets_tables(summary, targets, stable)
+    wide, panels = targets_tables(summary, targets, stable, min_success=min_success)
     if not panels:
         return _p("This run has none of the metrics the samples-to-target figures use.")
-    text = ("First n: the smallest sampled n whose mean reaches the target (\"never\" when none does). "
+    text = ("Only points whose datasets were all fitted (or at least the --min-datasets minimum) count; the "
+            "last column names the points left out and why. "
+            "First n: the smallest sampled n whose mean reaches the target (\"never\" when none does). "
             "Stable from n: the smallest sampled n from which the mean curve stays within the tolerance "
             "of its value at the largest sampled n; when that is the largest n itself, the curve had "
             "not settled earlier.")
@@ -860,7 +922,8 @@ def _scale_section(found: Runs, out_dir: Path, paper: Mapping[str, Any] | None) 
     shown = scale.assign(learner=_labels(scale, "learner", "learner_params"),
                          target=[f"{m} {op} {fmt(float(t))}" for m, op, t in zip(scale["metric"], scale["op"],
                                                                                scale["target"])])
-    shown = shown[["universe", "param", "value", "learner", "target", "n", "ci_low", "ci_high", "datasets"]]
+    shown = shown[["universe", "param", "value", "learner", "target", "n", "ci_low", "ci_high", "datasets",
+                   "excluded"]].rename(columns={"excluded": "sizes left out (failed fits)"})
     shown = shown.rename(columns={"value": "param value", "n": "first n"})
     caption = f"Samples needed against the parameter (largest sampled n: {fmt(top)})."
     return (_p(text) + table(shown) + _fig(scale_figure(scale, top, paper), out_dir, "scale",
@@ -895,8 +958,9 @@ def _baselines_section(summary: pd.DataFrame, rows: pd.DataFrame, paper: Mapping
     return "".join(parts)
 
 
-def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any]) -> str:
-    table_ = paper_comparison(summary, found.scale, found.curves, paper)
+def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any],
+                   min_success: int | None = None) -> str:
+    table_ = paper_comparison(summary, found.scale, found.curves, paper, min_success=min_success)
     if not len(table_):
         return _p(f"No row of this run matches the paper's setting (learner {paper['learner']} on the paper's "
                   "universes, or scale results over nodes).")
@@ -992,7 +1056,8 @@ def _resolve_paper(paper: Mapping[str, Any] | bool | None,
 def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str], *, title: str | None = None,
                  paper: Mapping[str, Any] | bool | None = None,
                  scale: pd.DataFrame | Sequence[pd.DataFrame] | None = None,
-                 sections: Sequence[tuple[str, str | os.PathLike[str]]] = ()) -> Path:
+                 sections: Sequence[tuple[str, str | os.PathLike[str]]] = (),
+                 min_success: int | None = None) -> Path:
     """Write ``out_dir/index.html`` and its PNG figures for the run(s) in ``run_dir``; return the
     path of ``index.html``.
 
@@ -1001,9 +1066,11 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     manifest's kind starts with "reproduce" and nothing otherwise; True/False force it on/off.
     ``scale``: extra ``sweep.samples_to_target`` tables (beside those of the scale runs found).
     ``sections``: extra ``(title, html)`` sections, or ``(title, path to a PNG)`` to embed.
+    ``min_success``: the fewest successfully fitted datasets a point needs to count for first n and
+    stable n (and to be drawn filled); None means every dataset of the point.
     """
     run_dir, out = Path(run_dir), Path(out_dir)
-    found = collect(run_dir)
+    found = collect(run_dir, min_success=min_success)
     if scale is not None:
         extra = [scale] if isinstance(scale, pd.DataFrame) else list(scale)
         found.scale = pd.concat([found.scale, *map(scale_table, extra)], ignore_index=True)
@@ -1012,14 +1079,14 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     summary = summary_table(found.curves, SUMMARY_METRICS)
     body = [
         ("Run", _overview(found, summary, chosen)),
-        ("SHD and precision against samples", _curves_section(summary, out)),
+        ("SHD and precision against samples", _curves_section(summary, out, min_success)),
         ("Baselines: empty and random", _baselines_section(summary, found.curves, chosen)),
-        ("The paper's view (twin axes)", _twin_section(summary, out, chosen)),
-        ("Samples to target", _targets_section(summary, out, chosen)),
+        ("The paper's view (twin axes)", _twin_section(summary, out, chosen, min_success)),
+        ("Samples to target", _targets_section(summary, out, chosen, min_success)),
         ("Variable count (Fig 8)", _scale_section(found, out, chosen)),
     ]
     if chosen is not None:
-        body.append(("Against the paper", _paper_section(summary, found, chosen)))
+        body.append(("Against the paper", _paper_section(summary, found, chosen, min_success)))
     body += [("Runtime, convergence and errors", _runtime_section(found.rows, out)),
              ("Run metadata", _metadata_section(found, run_dir))]
     body += [(t, _extra(b)) for t, b in sections]

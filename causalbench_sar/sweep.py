@@ -485,8 +485,11 @@ def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
     Long format, one row per (universe, universe_params, learner, learner_params, n, metric)
     with ``mean``, ``std`` (sample standard deviation, ddof=1, over datasets), ``ci_low`` and
     ``ci_high`` (the (1-level)/2 and (1+level)/2 percentiles of ``n_boot`` bootstrap means of
-    the per-dataset values), ``count`` (datasets with a value), ``cells`` and ``failed``.
-    A dataset's value is its mean over restarts; datasets whose fits all failed are left out.
+    the per-dataset values), ``count`` (datasets with a value), ``cells`` and ``failed`` (fits),
+    ``datasets`` (replicates at the point) and ``successes`` (replicates with at least one
+    successful fit). A dataset's value is its mean over restarts; datasets whose fits all failed
+    are left out of the mean, so a point with ``successes < datasets`` rests on fewer datasets:
+    ``first_reaching`` and ``stable_from`` leave such points out (see ``eligible``).
     """
     if not 0 < level < 1:
         raise InputError(f"level: expected a number in (0, 1), got {level!r}")
@@ -496,6 +499,7 @@ def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
     out = []
     for key, group in ds.groupby(KEYS + ["n"], sort=True):
         cells, failed = int(group["cells"].sum()), int(group["failed"].sum())
+        datasets, successes = len(group), int((group["failed"] < group["cells"]).sum())
         for metric in cols:
             v = group[metric].to_numpy(dtype=float)
             v = v[~np.isnan(v)]
@@ -506,9 +510,31 @@ def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
                 ci = float(np.percentile(boot, lo)), float(np.percentile(boot, hi))
             else:
                 ci = (math.nan, math.nan)
-            out.append((*key, metric, mean, std, *ci, len(v), cells, failed))
-    columns = KEYS + ["n", "metric", "mean", "std", "ci_low", "ci_high", "count", "cells", "failed"]
-    return pd.DataFrame(out, columns=columns)
+            out.append((*key, metric, mean, std, *ci, len(v), cells, failed, datasets, successes))
+    return pd.DataFrame(out, columns=SUMMARY_COLUMNS)
+
+
+SUMMARY_COLUMNS = KEYS + ["n", "metric", "mean", "std", "ci_low", "ci_high", "count", "cells", "failed",
+                          "datasets", "successes"]
+"""The columns of a ``summarise`` table."""
+
+
+def eligible(summary: pd.DataFrame, min_success: int | None = None) -> pd.Series:
+    """Which points of a ``summarise`` table rest on enough datasets: ``successes >= min_success``,
+    by default (None) every dataset of the point (``successes == datasets``)."""
+    if min_success is not None and (isinstance(min_success, bool) or not isinstance(min_success, (int, np.integer))
+                                    or min_success < 1):
+        raise InputError(f"--min-datasets: expected a positive integer, got {min_success!r}")
+    need = summary["datasets"] if min_success is None else np.minimum(min_success, summary["datasets"])
+    return summary["successes"] >= need
+
+
+def excluded_points(group: pd.DataFrame, ok: pd.Series) -> str:
+    """The points of one curve left out for failed fits, with their counts: ``n = 1 (0 of 10
+    datasets fitted)``; empty when none is."""
+    bad = group[~ok]
+    return "; ".join(f"n = {int(r.n)} ({int(r.successes)} of {int(r.datasets)} datasets fitted)"
+                     for r in bad.itertuples())
 
 
 def parse_target(text: str, known: Sequence[str] | None = None) -> tuple[str, str, float]:
@@ -533,26 +559,35 @@ def known_metrics() -> list[str]:
     return [*metrics.METRICS, "var_sortability", "r2_sortability", *INFO]
 
 
-def first_reaching(summary: pd.DataFrame, metric: str, target: float, op: str = ">=") -> pd.DataFrame:
+def first_reaching(summary: pd.DataFrame, metric: str, target: float, op: str = ">=", *,
+                   min_success: int | None = None) -> pd.DataFrame:
     """Per (universe, learner): the smallest n whose mean ``metric`` satisfies ``mean op target``
-    (NaN when no n does), from a ``summarise`` table."""
+    (NaN when no n does), from a ``summarise`` table.
+
+    Only points with enough successful datasets count (``eligible``: by default all of them), so
+    a mean over the one dataset that a learner could fit never "reaches" a target; ``excluded``
+    names the points left out and why."""
     if op not in OPS:
         raise InputError(f"op: expected one of {', '.join(OPS)}, got {op!r}")
     part = _metric_rows(summary, metric)
     out = []
     for key, group in part.groupby(KEYS, sort=True):
-        hits = group.loc[OPS[op](group["mean"], target), "n"]
-        out.append((*key, metric, op, target, float(hits.min()) if len(hits) else math.nan))
-    return pd.DataFrame(out, columns=KEYS + ["metric", "op", "target", "n"])
+        ok = eligible(group, min_success)
+        hits = group.loc[OPS[op](group["mean"], target) & ok, "n"]
+        out.append((*key, metric, op, target, float(hits.min()) if len(hits) else math.nan,
+                    excluded_points(group, ok)))
+    return pd.DataFrame(out, columns=KEYS + ["metric", "op", "target", "n", "excluded"])
 
 
-def stable_from(summary: pd.DataFrame, metric: str, tol: float) -> pd.DataFrame:
+def stable_from(summary: pd.DataFrame, metric: str, tol: float, *,
+                min_success: int | None = None) -> pd.DataFrame:
     """Per (universe, learner): the n from which the mean curve stays within ``tol`` of its
     final value.
 
     The rule: with the sampled sizes n_1 < ... < n_K and mean curve m(n), the final value is
     m(n_K), and the answer is the smallest n_k such that |m(n_j) - m(n_K)| <= tol for every
-    j >= k (NaN means at n_j are taken as outside the band). It is n_K at worst. The paper
+    j >= k (NaN means at n_j, and points without enough successful datasets, ``eligible``, are
+    taken as outside the band; ``excluded`` names the latter). It is n_K at worst. The paper
     eyeballed its "stable" points (about 13.5 samples for two variables, 16 for three).
     """
     if not tol >= 0:
@@ -561,13 +596,14 @@ def stable_from(summary: pd.DataFrame, metric: str, tol: float) -> pd.DataFrame:
     out = []
     for key, group in part.groupby(KEYS, sort=True):
         group = group.sort_values("n")
+        ok = eligible(group, min_success)
         means, ns = group["mean"].to_numpy(dtype=float), group["n"].to_numpy()
         final = means[-1]
-        inside = np.abs(means - final) <= tol
+        inside = (np.abs(means - final) <= tol) & ok.to_numpy()
         outside = np.nonzero(~inside)[0]
-        first = ns[outside[-1] + 1] if len(outside) else ns[0]
-        out.append((*key, metric, tol, final, float(first) if inside[-1] else math.nan))
-    return pd.DataFrame(out, columns=KEYS + ["metric", "tol", "final", "n"])
+        first = ns[outside[-1] + 1] if len(outside) and outside[-1] + 1 < len(ns) else ns[0]
+        out.append((*key, metric, tol, final, float(first) if inside[-1] else math.nan, excluded_points(group, ok)))
+    return pd.DataFrame(out, columns=KEYS + ["metric", "tol", "final", "n", "excluded"])
 
 
 def _metric_rows(summary: pd.DataFrame, metric: str) -> pd.DataFrame:
@@ -593,7 +629,7 @@ def scale_spec(universe: str, param: str, values: Sequence[Any], learners_: Sequ
 
 
 def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int = 1000,
-                      level: float = 0.95, seed: int = 0) -> pd.DataFrame:
+                      level: float = 0.95, seed: int = 0, min_success: int | None = None) -> pd.DataFrame:
     """Per universe parameter value ``by`` (such as nodes) and learner: the smallest n whose
     mean metric over datasets meets the target (such as ``precision>=0.75``), with a
     bootstrap CI.
@@ -604,6 +640,9 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
     values (order statistics, so they are sampled sizes). A resample that never meets the
     target counts as beyond the largest n: ``n`` is NaN when the data never meet it, and a
     bound is inf when it lies beyond the sampled sizes.
+
+    Only sizes at which at least ``min_success`` datasets were fitted (by default all of them)
+    can be the first n; ``excluded`` names the others with their counts.
     """
     metric, op, value = parse_target(target, known=metric_columns(rows))
     ds = per_dataset(rows)
@@ -617,10 +656,13 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
         table = group.pivot(index="replicate", columns="n", values=metric).sort_index(axis=1)
         ns = table.columns.to_numpy(dtype=float)
         M = table.to_numpy(dtype=float)  # replicates x sample sizes
+        fitted = (group["failed"] < group["cells"]).groupby(group["n"]).agg(["sum", "size"]).sort_index()
+        points = pd.DataFrame({"n": fitted.index, "successes": fitted["sum"], "datasets": fitted["size"]})
+        ok = eligible(points, min_success).to_numpy()
 
         def first(means: np.ndarray) -> np.ndarray:
             with np.errstate(invalid="ignore"):
-                hit = OPS[op](means, value) & ~np.isnan(means)
+                hit = OPS[op](means, value) & ~np.isnan(means) & ok
             return np.where(hit.any(axis=-1), ns[np.argmax(hit, axis=-1)], np.inf)
 
         with warnings.catch_warnings():
@@ -630,9 +672,10 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
             boot = first(np.nanmean(M[idx], axis=1))
         ci = (float(np.percentile(boot, lo, method="lower")), float(np.percentile(boot, hi, method="higher")))
         out.append((key[0], group[by].iloc[0], key[2], key[3], metric, op, value,
-                    point if math.isfinite(point) else math.nan, *ci, len(M)))
+                    point if math.isfinite(point) else math.nan, *ci, len(M),
+                    excluded_points(points.reset_index(drop=True), pd.Series(ok))))
     columns = ["universe", by, "learner", "learner_params", "metric", "op", "target", "n",
-               "ci_low", "ci_high", "datasets"]
+               "ci_low", "ci_high", "datasets", "excluded"]
     return pd.DataFrame(out, columns=columns).sort_values(["universe", "learner", "learner_params", by],
                                                            kind="stable").reset_index(drop=True)
 

@@ -193,6 +193,15 @@ def test_both_random_baselines_are_labelled_for_what_they_know(curve_report):
     assert "knows the true edge count" in report.BASELINES["random-true-density"]
 
 
+def test_points_with_failed_fits_are_marked_and_left_out(curve_report):
+    _, text = curve_report
+    # every n = 1 fit of the made-up rows fails: 0 of 3 datasets there
+    assert "<h3>Points with failed fits</h3>" in text
+    assert report.esc("notears-lasso in paper-2var-independent: datasets fitted n = 1: 0 of 3. Drawn hollow "
+                      "and left out of first n and stable n: n = 1.") in text
+    assert report.esc(report.LEFT_OUT) in text and report.esc("n = 1 (0 of 3 datasets fitted)") in text
+
+
 def test_findings_follow_the_data():
     """Turn the learner into the truth everywhere: it still never beats the empty graph on
     precision (1 is the best an empty prediction can get), and it beats it on SHD in the world

@@ -332,6 +332,38 @@ def test_first_reaching_and_stable_from():
         sweep.first_reaching(summary, "nope", 1)
 
 
+def failing(values: dict[int, list[float | None]], **keys) -> pd.DataFrame:
+    """``synthetic`` rows where a None value is a failed fit (an error, no metric)."""
+    rows = synthetic({n: [np.nan if v is None else v for v in vs] for n, vs in values.items()}, **keys)
+    rows.loc[rows["precision"].isna(), "error"] = "InputError: cannot fit"
+    return rows
+
+
+def test_points_with_failed_fits_do_not_reach_targets_or_make_stable_points():
+    # n = 2: one of three datasets fitted, with precision 1 (a nanmean would say 1.0 and reach
+    # the target at n = 2); n = 3: all fitted, mean 0.8.
+    rows = failing({1: [0.2, 0.2, 0.2], 2: [1.0, None, None], 3: [0.8, 0.8, 0.8], 4: [0.8, 0.8, 0.8]})
+    summary = sweep.summarise(rows, n_boot=10)
+    at2 = summary[(summary.metric == "precision") & (summary.n == 2)].iloc[0]
+    assert (at2["datasets"], at2["successes"], at2["mean"]) == (3, 1, 1.0)
+    first = sweep.first_reaching(summary, "precision", 0.75)
+    assert first["n"].item() == 3 and first["excluded"].item() == "n = 2 (1 of 3 datasets fitted)"
+    assert sweep.first_reaching(summary, "precision", 0.75, min_success=1)["n"].item() == 2
+    assert sweep.first_reaching(summary, "precision", 0.9)["n"].isna().item()
+    # n = 2 lies inside the band around the final 0.8 (tol 0.25) but is left out, so the curve
+    # is stable from n = 3, not from n = 2
+    assert sweep.stable_from(summary, "precision", 0.25)["n"].item() == 3
+    assert sweep.stable_from(summary, "precision", 0.25, min_success=1)["n"].item() == 2
+    with pytest.raises(InputError, match="--min-datasets"):
+        sweep.first_reaching(summary, "precision", 0.75, min_success=0)
+    # Fig 8's first n: the same rule, per size of the replicate x n table
+    scale = failing({1: [0.2, 0.2, 0.2], 2: [1.0, None, None], 3: [0.8, 0.8, 0.8]},
+                    universe_params='{"nodes": 2}')
+    out = sweep.samples_to_target(scale, "precision>=0.75", by="nodes", n_boot=50)
+    assert out["n"].item() == 3 and out["ci_low"].item() == 3 and "n = 2 (1 of 3" in out["excluded"].item()
+    assert sweep.samples_to_target(scale, "precision>=0.75", by="nodes", n_boot=50, min_success=1)["n"].item() == 2
+
+
 def test_parse_target():
     assert sweep.parse_target("precision>=0.75") == ("precision", ">=", 0.75)
     assert sweep.parse_target(" shd <= 0.3 ") == ("shd", "<=", 0.3)
