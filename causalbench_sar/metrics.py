@@ -42,7 +42,9 @@ every input. It makes empty graphs score well, and a report should say so:
   world, 13/18 for a 3-variable world with two edges (1 when the truth is empty too);
 - against an empty truth, every prediction has recall 1 and tpr 1, aupr 0.5 (sklearn sets recall
   to 1 when there is no positive label), and every DAG prediction has sid 0 (no intervention has
-  an effect).
+  an effect). That holds only when the observed graph is the whole causal structure: where a
+  hidden variable is a common cause of observed ones, a sweep sets sid to NaN and says why
+  (``sweep.sid_note``).
 
 Where this differs from NOTEARS' ``count_accuracy`` (which divides by ``max(denominator, 1)``):
 tpr of an empty truth (reference 0, here 1) and fpr when there are no non-adjacent pairs, as in a

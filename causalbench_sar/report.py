@@ -313,7 +313,8 @@ def summary_table(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int 
             if uni is None:
                 continue
             truth = uni.true_adjacency()
-            scores = metrics.evaluate(truth, np.zeros(truth.shape))
+            scores = metrics.evaluate(truth, np.zeros(truth.shape)) | (
+                {"sid": math.nan} if sweep.sid_note(uni) else {})
             extra += [(u, up, "empty", "{}", int(n), m, scores[m], 0.0, scores[m], scores[m], 0, 0, 0, 0, 0)
                       for n in sorted(group["n"].unique()) for m in present]
         summary = pd.concat([summary, pd.DataFrame(extra, columns=summary.columns)], ignore_index=True)
@@ -803,6 +804,13 @@ def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | Non
              "Learners: " + ", ".join(_learner_order(summary)) + ". Baselines: "
              + "; ".join(f"{b} is {BASELINES[b]}" for b in BASELINES if b in set(summary["learner"])) + ".",
              CI_NOTE]
+    keyed = summary[["U", "universe", "universe_params"]].drop_duplicates()
+    for U, u, up in keyed.itertuples(index=False):
+        uni = _universe(u, up)
+        note = sweep.sid_note(uni) if uni is not None else ""
+        if note:
+            lines.append(f"In {U}, {note}: parent adjustment in the observed graph does not identify the "
+                         "interventional distributions, so no SID is reported there.")
     if paper is not None:
         lines.append(f"This is a paper reproduction. The paper's SHD is {paper['shd_metric']} and its "
                      f"'precision' is {paper['precision_metric']}; the curves below show the corrected "

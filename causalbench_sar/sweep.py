@@ -44,7 +44,7 @@ from .learners.base import NotConvergedWarning
 
 Spec = tuple[str, dict[str, Any]]
 KEYS = ["universe", "universe_params", "learner", "learner_params"]
-NOT_METRICS = {"cell", "n", "replicate", "restart", "seed", "learner_seed", "error", *KEYS}
+NOT_METRICS = {"cell", "n", "replicate", "restart", "seed", "learner_seed", "error", "sid_note", *KEYS}
 INFO = ("converged", "iterations", "h", "seconds", "dag_threshold")
 SORTNREGRESS = "sortnregress"
 OPS: dict[str, Callable[[Any, Any], Any]] = {">=": operator.ge, "<=": operator.le,
@@ -325,6 +325,19 @@ def _evaluate(truth: np.ndarray, fitted: learners.Learner) -> dict[str, float]:
     return metrics.evaluate(truth, fitted.adjacency_, scores=scores, as_cpdag=fitted.output == "CPDAG")
 
 
+def sid_note(u: universes.Universe) -> str:
+    """Why SID is not defined in universe ``u`` (empty when it is): a hidden common cause of
+    observed variables. SID compares interventional distributions by parent adjustment in the
+    observed graph, which then gives wrong answers for the truth itself (in sar-confounded the
+    observed truth is empty, so every DAG would score SID 0 although p(movability | do(texture))
+    differs from p(movability | texture)); such rows carry ``sid = NaN`` and this text."""
+    causes = u.hidden_confounders()
+    if not causes:
+        return ""
+    which = "; ".join(f"hidden {h} -> {', '.join(obs)}" for h, obs in causes.items())
+    return f"sid is NaN: the universe has a hidden common cause of observed variables ({which})"
+
+
 def _dataset_checks(truth: np.ndarray, X: pd.DataFrame) -> dict[str, float]:
     """The artefact check of one dataset: var- and R^2-sortability (NaN where undefined)."""
     with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -352,7 +365,9 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         by_key.setdefault(data_key(cell), cell)
     Xs = {k: cell_data(c, task.root, task.bootstrap) for k, c in by_key.items()}
     truths = {k: _universe(c.universe, c.universe_params).true_adjacency() for k, c in by_key.items()}
-    shared = {k: {"seed": data.seed_id(c.data_seed(task.root)), **_dataset_checks(truths[k], Xs[k])}
+    notes = {k: sid_note(_universe(c.universe, c.universe_params)) for k, c in by_key.items()}
+    shared = {k: {"seed": data.seed_id(c.data_seed(task.root)), **_dataset_checks(truths[k], Xs[k]),
+                  "sid_note": notes[k]}
               for k, c in by_key.items()}
     fits: dict[str, Any] = {}
     with warnings.catch_warnings():
@@ -361,7 +376,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             keys = list(by_key)
             for k, fitted in zip(keys, _fit(SORTNREGRESS, {}, [{}] * len(keys), [Xs[k] for k in keys])):
                 if not isinstance(fitted, str):
-                    shared[k].update({f"{SORTNREGRESS}_{m}": v for m, v in _evaluate(truths[k], fitted).items()})
+                    scores = _evaluate(truths[k], fitted) | ({"sid": math.nan} if notes[k] else {})
+                    shared[k].update({f"{SORTNREGRESS}_{m}": v for m, v in scores.items()})
         for lp in task.learners:
             mine = [c for c in cells if c.learner == lp.name and c.learner_params == lp.text]
             seeds = [c.learner_seed(task.root) if lp.seeded else None for c in mine]
@@ -383,6 +399,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         if not isinstance(fitted, str):
             try:
                 row.update(_evaluate(truths[data_key(cell)], fitted))
+                if notes[data_key(cell)]:
+                    row["sid"] = math.nan
             except FIT_ERRORS as exc:  # a fit the metrics cannot score is recorded, not fatal
                 fitted = f"{type(exc).__name__}: {exc}"
         if isinstance(fitted, str):

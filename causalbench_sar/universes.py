@@ -170,6 +170,25 @@ class Universe:
         np.fill_diagonal(out, 0)
         return out
 
+    def hidden_confounders(self) -> dict[str, list[str]]:
+        """Each hidden variable that is a common cause of two or more observed ones, with them.
+
+        Hidden H confounds observed X and Y when directed paths H -> ... -> X and H -> ... -> Y
+        have only hidden inner nodes: then X and Y share a cause that ``true_adjacency`` does not
+        show, and p(y | do(x)) differs from what adjusting for X's parents in that graph gives.
+        """
+        full = self.full_adjacency().astype(bool)
+        hidden = [i for i, v in enumerate(self.variables) if v.hidden]
+        via_hidden = full.copy()
+        for h in hidden:  # reach through hidden inner nodes only, one hidden node at a time
+            via_hidden |= np.outer(via_hidden[:, h], via_hidden[h, :])
+        out = {}
+        for h in hidden:
+            children = [v.name for j, v in enumerate(self.variables) if not v.hidden and via_hidden[h, j]]
+            if len(children) >= 2:
+                out[self.variables[h].name] = children
+        return out
+
     def true_graph(self) -> nx.DiGraph:
         """The true DAG over the observed columns as a networkx DiGraph."""
         adj, names = self.true_adjacency(), self.observed

@@ -185,6 +185,23 @@ def test_rows_score_the_returned_graph_with_required_and_forbidden_edges(tmp_pat
         assert row.shd == sweep.metrics.evaluate(truth, fitted.adjacency_)["shd"]
 
 
+def test_sid_is_nan_with_its_reason_under_hidden_confounding(tmp_path):
+    # sar-confounded: hidden material -> texture, movability. Its observed truth is empty, so an
+    # empty prediction would score SID 0 although p(movability | do(texture)) is not
+    # p(movability | texture).
+    spec = sweep.SweepSpec(universes=[("sar-confounded", {}), THREE], learners=[("empty", {})],
+                           samples=[20], datasets=2, seed=0)
+    rows = sweep.run(spec, tmp_path / "r", backend="serial", progress=False).set_index("universe")
+    confounded = rows.loc["sar-confounded"]
+    assert confounded["sid"].isna().all()
+    assert confounded["sid_note"].str.contains("hidden common cause").all()
+    assert confounded["sid_note"].str.contains("material -> texture, movability").all()
+    plain = rows.loc[THREE[0]]
+    # the empty guess misses texture -> movability: only p(movability | do(texture)) is wrong
+    assert (plain["sid"] == 1).all() and (plain["sid_note"] == "").all()
+    assert "sid_note" not in sweep.metric_columns(rows.reset_index())
+
+
 # -- failures and non-convergence -----------------------------------------------------------
 
 def test_failed_cells_are_recorded_and_the_sweep_goes_on(tmp_path, fake):

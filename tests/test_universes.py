@@ -230,3 +230,9 @@ def test_missing_description_and_bad_toml(tmp_path):
 def test_shipped_files_all_validate():
     for path in universes.universe_dir().glob("*.toml"):
         assert universes.load_file(path).name
+
+
+def test_hidden_confounders_are_the_hidden_common_causes_of_observed_variables():
+    assert universes.get("sar-confounded").hidden_confounders() == {"material": ["texture", "movability"]}
+    assert all(not universes.get(name).hidden_confounders()
+               for name in ("paper-3var-one-parent", "sar-xor", "sar-continuous"))
