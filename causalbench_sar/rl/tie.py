@@ -502,21 +502,35 @@ def _strip_section(rows: pd.DataFrame, root: Path, out: Path) -> str:
     return "<p>No trained model found.</p>"
 
 
-def _overview(kind: str, manifest: Mapping[str, Any], rows: pd.DataFrame) -> str:
-    spec = manifest.get("spec", {})
+def _overview(kind: str, manifest: Mapping[str, Any], rows: pd.DataFrame, root: Path) -> str:
+    """The collection in plain words: runs, time, the world and A2C settings of its runs (read
+    from the first run's own spec), evaluation, and what the none agent sees."""
+    first = next((root / "runs" / r for r in rows["run"] if (root / "runs" / r / runs.MANIFEST).exists()), None)
+    spec = train_.RLSpec.from_dict(runs.read_manifest(first)["spec"]) if first else None
     lines = [f"{len(rows)} of {manifest.get('expected_cells', len(rows))} A2C runs stored "
              f"({kind}); {int(rows['stopped_early'].fillna(False).astype(bool).sum())} stopped early.",
              f"Total training time {rows['seconds'].sum() / 60:.1f} min; median speed "
-             f"{rows['fps'].median():,.0f} timesteps/s per run (evaluation included).",
-             "A2C (Stable-Baselines3, CPU): gamma 0.995, n_steps 100, ent_coef 0.002, vf_coef 0.5, max_grad_norm 1, "
-             "learning rate 3e-4, RMSprop with epsilon 1e-7 (the original code's optimiser; the paper says Adam), "
-             f"{spec.get('envs', '?')} parallel envs.",
-             f"Evaluation every {spec.get('eval_every', 0):,} timesteps: one episode on each of "
-             f"{spec.get('eval_episodes', '?')} fixed seeds, actions sampled from the policy (as in the original "
-             "code); MGR = share reaching the goal, MTT = mean episode steps / 800 (a failed episode counts 1), "
-             "MMI/MII = mean movable/immovable interactions. The table values are the last evaluation.",
-             "The none agent sees each object's features but no belief channel; the paper's non-causal agent saw "
-             "one code for every object.", *manifest.get("notes", [])]
+             f"{rows['fps'].median():,.0f} timesteps/s per run (evaluation included).", *manifest.get("notes", [])]
+    if spec is not None:
+        hp = spec.hyperparameters
+        camera = (f"a camera of radius {spec.view_radius} (objects show before they are touched)" if spec.view_radius
+                  else "no camera (objects show once bumped)")
+        lines += [f"Scenario {spec.scenario!r}: {camera}; room sides "
+                  + ("drawn per episode" if spec.random_sides else "fixed (B, F, G, K movable)")
+                  + f"; cost of an immovable bump: {1 + spec.bump_steps} step(s)"
+                  + (f" and reward -{spec.immovable_penalty:g}" if spec.immovable_penalty else "") + ".",
+                  f"A2C (Stable-Baselines3, CPU): gamma {hp['gamma']:g}, n_steps {int(hp['n_steps'])}, ent_coef "
+                  f"{hp['ent_coef']:g}, vf_coef {hp['vf_coef']:g}, max_grad_norm {hp['max_grad_norm']:g}, learning rate "
+                  f"{hp['learning_rate']:g}, RMSprop with epsilon {hp['rms_prop_eps']:g} (the original code's optimiser; "
+                  f"the paper says Adam), {spec.envs} parallel envs.",
+                  f"Evaluation every {spec.eval_every:,} timesteps: one episode on each of {spec.eval_episodes} fixed "
+                  "seeds, the same for every agent, actions sampled from the policy (as in the original code); MGR = "
+                  f"share reaching the goal, MTT = mean episode steps / {spec.max_steps} (a failed episode counts 1), "
+                  "MMI/MII = mean movable/immovable interactions. The table values are the last evaluation.",
+                  "The none agent sees each object's features but no belief channel, so it must learn which "
+                  "objects move by RL alone." if spec.show_features else "Every agent is blind to the objects' "
+                  "features (as the paper's non-causal agent, which saw one code for every object): only the "
+                  "belief channel carries movability."]
     return report.paragraphs(lines)
 
 
@@ -532,7 +546,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     curves = _curves(rows, root)
     if len(curves):
         curves["label"] = [_label(r) for _, r in curves.iterrows()]
-    sections: list[tuple[str, str]] = [("Run", _overview(kind, manifest, rows))]
+    sections: list[tuple[str, str]] = [("Run", _overview(kind, manifest, rows, root))]
     if kind == "tie":
         spec = manifest["spec"]
         sections.insert(0, ("Checks: does causal knowledge pay here, and is the belief used?", checks_section(rows, spec)))
