@@ -374,9 +374,10 @@ def sortability(X: np.ndarray, true_adj: np.ndarray, *, tol: float = 0.0) -> dic
     """Var- and R^2-sortability of data ``X`` (n x d) for the true DAG (Reisach et al. 2021, 2023).
 
     CausalDisco's ``var_sortability`` / ``r2_sortability`` with the default ``"paths"`` measure:
-    over all pairs (i, j) joined by a directed path i -> ... -> j in the truth, the fraction whose
-    score (variance; R^2 of regressing the variable on all others) increases from i to j, a pair
-    whose scores differ by at most ``tol`` counting 1/2. 1 means sorting by the score recovers the
+    over all triples (i, j, k) such that the truth has a directed path of length k from i to j
+    (k = 1..d-1; a pair joined by paths of several lengths counts once per length, several paths
+    of one length once), the fraction whose score (variance; R^2 of regressing the variable on all
+    others) increases from i to j, a pair whose scores differ by at most ``tol`` counting 1/2. 1 means sorting by the score recovers the
     causal order, 0.5 is chance. Same orientation as ours (``W[i, j] != 0`` means i -> j).
 
     NaN for both when the truth has no edge or ``X`` has fewer than 2 rows; ``r2_sortability`` is

@@ -5,7 +5,6 @@ import networkx as nx
 import numpy as np
 import pandas as pd
 import pytest
-from CausalDisco.baselines import r2_sort_regress, var_sort_regress
 
 from causalbench_sar import sweep, universes
 from causalbench_sar.errors import InputError
@@ -36,12 +35,39 @@ def test_sort_regress_recovers_collider_rows_causes(name):
     assert set(model.graph_.edges) == {("x0", "x2"), ("x1", "x2")}
 
 
-@pytest.mark.parametrize("name, reference", [("sortnregress", var_sort_regress),
-                                             ("r2-sortnregress", r2_sort_regress)])
-def test_weights_are_causaldisco_coefficients(name, reference):
+def _sort_and_regress(X: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """Sort-and-regress written out from Reisach et al. (2021): order by ``keys``; regress each
+    variable on its predecessors, first by OLS (numpy least squares with an intercept), then by
+    a BIC-tuned lasso (sklearn's LassoLarsIC) on the predecessors scaled by |OLS coefficient|;
+    the weight of i -> j is the lasso coefficient times that scale."""
+    from sklearn.linear_model import LassoLarsIC
+
+    d = X.shape[1]
+    W = np.zeros((d, d))
+    order = np.argsort(keys)
+    for k in range(1, d):
+        before, j = order[:k], order[k]
+        A = np.column_stack([X[:, before], np.ones(len(X))])
+        scale = np.abs(np.linalg.lstsq(A, X[:, j], rcond=None)[0][:-1])
+        W[before, j] = LassoLarsIC(criterion="bic").fit(X[:, before] * scale, X[:, j]).coef_ * scale
+    return W
+
+
+def _r2_keys(X: np.ndarray) -> np.ndarray:
+    """R^2 of each column regressed on all the others, by least squares with an intercept."""
+    out = []
+    for j in range(X.shape[1]):
+        A = np.column_stack([np.delete(X, j, axis=1), np.ones(len(X))])
+        resid = X[:, j] - A @ np.linalg.lstsq(A, X[:, j], rcond=None)[0]
+        out.append(1 - resid.var() / X[:, j].var())
+    return np.array(out)
+
+
+@pytest.mark.parametrize("name, keys", [("sortnregress", lambda X: X.var(axis=0)), ("r2-sortnregress", _r2_keys)])
+def test_weights_are_the_sort_and_regress_coefficients(name, keys):
     r = np.random.default_rng(3)
     X = r.normal(size=(200, 4)) @ np.triu(r.uniform(0.5, 2, (4, 4)))
-    np.testing.assert_allclose(get(name).fit(X).weights_, reference(X), atol=1e-12)
+    np.testing.assert_allclose(get(name).fit(X).weights_, _sort_and_regress(X, keys(X)), atol=1e-8)
 
 
 def test_r2_order_is_scale_invariant_and_var_order_is_not():

@@ -113,3 +113,24 @@ def test_leaving_the_domain_without_restarts_is_not_converged():
 def test_bad_params_raise_input_error(params):
     with pytest.raises(InputError, match=next(iter(params))):
         learners.get("dagma-mlp", **params)
+
+
+def test_adam_backtracks_a_step_out_of_the_domain_when_asked():
+    """A 1-D problem with domain x < 1 and a constant push towards it: Adam's steps are about lr
+    long, so from 0 at lr 0.3 the fourth step lands at 1.2, outside. The reference DAGMA-linear
+    code takes that step back and retries it at half the rate until it lands inside; without
+    backtracking the inner problem is abandoned (reported out of domain)."""
+    from causalbench_sar.learners.dagma import _adam
+
+    def gradient(x):
+        return None if x[0] >= 1 else np.array([-1.0])
+
+    def objective(x):
+        return None if x[0] >= 1 else float(-x[0])
+
+    common = dict(lr=0.3, num_iter=50, beta1=0.0, beta2=0.0, tol=0.0, checkpoint=1000)
+    x, steps, ok = _adam(np.zeros(1), np.ones(1), gradient, objective, **common)
+    assert not ok and steps == 4
+    x, steps, ok = _adam(np.zeros(1), np.ones(1), gradient, objective, backtrack=True, **common)
+    # it creeps up to the boundary, halving the rate, and stops once the rate is below 1e-16
+    assert ok and 0.99 < x[0] < 1 and steps < 50

@@ -286,17 +286,38 @@ def test_r2coeff_equals_causaldisco_bit_for_bit_singular_cases_included():
     assert singular > 100, "too few singular cases to test CausalDisco's least-squares fallback"
 
 
-def test_sortability_equals_causaldisco():
-    from CausalDisco.analytics import r2_sortability, var_sortability
+def _paths_alignment(truth: np.ndarray, scores: np.ndarray) -> float:
+    """The order-alignment of scores with a DAG written out from its definition: over every
+    (i, j, k) such that a directed path of length k leads from i to j (found by enumerating
+    simple paths), the share with score i < score j, ties counting 1/2."""
+    g = nx.DiGraph(truth)
+    terms = {(i, j, len(p) - 1) for i in g for j in g if i != j for p in nx.all_simple_paths(g, i, j)}
+    return float(np.mean([1.0 if scores[i] < scores[j] else 0.5 if scores[i] == scores[j] else 0.0
+                          for i, j, _ in terms]))
 
-    for x, truth in tiny_samples(np.random.default_rng(22), 300):
+
+def test_var_sortability_counts_each_pair_once_per_path_length():
+    # 0 -> 1 -> 2 and 0 -> 2: the pair (0, 2) has paths of lengths 1 and 2, so 4 terms:
+    # (0, 1) 3 > 1 wrong, (1, 2) 1 < 2 right, (0, 2) 3 > 2 wrong, twice. 1/4 (1/3 if each pair
+    # joined by a path counted once).
+    truth = graph((0, 1), (1, 2), (0, 2))
+    x = np.array([[1.0, 1.0, 1.0], [-1.0, -1.0, -1.0]]) * np.sqrt([3.0, 1.0, 2.0])  # variances 3, 1, 2
+    assert metrics.sortability(x, truth)["var_sortability"] == 0.25
+
+
+def test_sortability_equals_its_definition_and_causaldisco():
+    from CausalDisco.analytics import r2_sortability
+
+    rng = np.random.default_rng(22)
+    for x, truth in tiny_samples(rng, 300):
         if not truth.any():
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             got = metrics.sortability(x, truth)
-            expected = (var_sortability(x, truth.astype(float)), r2_sortability(x, truth.astype(float)))
-        np.testing.assert_array_equal([got["var_sortability"], got["r2_sortability"]], expected)
+            r2 = r2_sortability(x, truth.astype(float))
+        assert got["var_sortability"] == pytest.approx(_paths_alignment(truth, x.var(axis=0)), abs=1e-12)
+        np.testing.assert_array_equal(got["r2_sortability"], r2)
 
 
 def test_sortability_bad_input():

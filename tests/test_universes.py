@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from causalbench_sar import data, universes
@@ -134,8 +135,13 @@ def test_er_linear_graph_seed_changes_graph_not_data_seed():
 def test_sachs_draws_real_rows_without_replacement():
     u = universes.get("sachs")
     assert len(u.observed) == 11 and u.true_adjacency().sum() == 18
-    df = u.sample(500, 0)
-    assert not df.duplicated().any() or len(df.drop_duplicates()) > 450
+    # Drawing every row without replacement gives each row of the table exactly once (the table
+    # has repeated rows of its own, so compare row counts); with replacement about 37% would be
+    # missing and others repeated.
+    every = u.sample(len(u.table), 0)
+    counts = every.value_counts().sort_index()
+    pd.testing.assert_series_equal(counts, u.table[every.columns].value_counts().sort_index())
+    assert u.sample(500, 0).merge(u.table, how="left", indicator=True)["_merge"].eq("both").all()
     with pytest.raises(InputError, match="7466"):
         u.sample(10_000, 0)
 
@@ -236,3 +242,9 @@ def test_hidden_confounders_are_the_hidden_common_causes_of_observed_variables()
     assert universes.get("sar-confounded").hidden_confounders() == {"material": ["texture", "movability"]}
     assert all(not universes.get(name).hidden_confounders()
                for name in ("paper-3var-one-parent", "sar-xor", "sar-continuous"))
+
+
+def test_sar_continuous_description_states_the_rule_its_data_follow():
+    # the rule checked on data in test_continuous_threshold_mechanism; the file sets threshold -2
+    # on the score -1.5*roughness - mass, which the description must not call "below a threshold"
+    assert "1.5*roughness + mass < 2" in universes.get("sar-continuous").description

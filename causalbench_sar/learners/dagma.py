@@ -9,10 +9,13 @@ Central path (shared by both learners): for t = 1..T minimise  mu_t score + h_{s
 last solution, with mu_{t+1} = mu_factor * mu_t. Each inner problem runs Adam (betas 0.99,
 0.999) for up to ``warm_iter`` steps (``max_iter`` in the last), stopping early when the
 objective changes by at most ``tol`` (relative) between checks every ``checkpoint`` steps. A step
-that leaves the domain (some entry of (sI - W o W)^{-1} negative) abandons the inner problem,
-which is restarted from its start point with half the learning rate and s_t + 0.1 (a larger
-domain), as the authors' linear code does (their nonlinear code resets s_t to 1); after ``max_restarts`` such restarts the fit keeps the
-last central-path point and reports ``converged = False``. ``info_.iterations`` counts every Adam
+that leaves the domain (some entry of (sI - W o W)^{-1} negative) is, in dagma-linear while
+s_t > 0.9, first taken back and retried at half the learning rate inside the inner problem, as the
+authors' linear code does (``_adam`` with ``backtrack``). Otherwise (the first step, s_t <= 0.9,
+or dagma-mlp, whose authors' code does not backtrack) it abandons the inner problem, which is
+restarted from its start point with half the learning rate and s_t + 0.1 (a larger domain), as
+the authors' linear code does (their nonlinear code resets s_t to 1); after ``max_restarts`` such
+restarts the fit keeps the last central-path point and reports ``converged = False``. ``info_.iterations`` counts every Adam
 step (restarts included); ``info_.h`` is the NOTEARS h(W) = tr exp(W o W) - d of the final W,
 and ``converged`` is whether every inner problem finished inside the domain and h(W) <= ``h_tol``
 (default 1e-6).
@@ -62,30 +65,43 @@ Objective = Callable[[np.ndarray], "float | None"]
 
 def _adam(x: np.ndarray, mask: np.ndarray, gradient: Gradient, objective: Objective, *, lr: float,
           num_iter: int, beta1: float, beta2: float, tol: float,
-          checkpoint: int) -> tuple[np.ndarray, int, bool]:
+          checkpoint: int, backtrack: bool = False) -> tuple[np.ndarray, int, bool]:
     """Adam from x, entries where ``mask`` is 0 held at 0; returns (x, steps, stayed in domain).
 
     Stops when the objective changes by at most ``tol`` relative between checks every
-    ``checkpoint`` steps, and returns at once (not in domain) when a step leaves the domain.
+    ``checkpoint`` steps. When a step leaves the domain: without ``backtrack`` it returns at once
+    (not in domain); with it, as the authors' linear code does, the step is taken back and
+    retried with half the learning rate (kept halved from then on) until it lands inside, and the
+    problem counts as solved (in domain) once the rate falls below 1e-16. A start outside the
+    domain always returns at once.
     """
     m = np.zeros_like(x)
     v = np.zeros_like(x)
     previous = np.inf
-    for t in range(1, num_iter + 1):
+    start, direction = x, None
+    t = 0
+    while True:
         grad = gradient(x)
-        if grad is None:
-            return x, t, False
-        m = beta1 * m + (1 - beta1) * grad
-        v = beta2 * v + (1 - beta2) * grad * grad
-        x = (x - lr * (m / (1 - beta1 ** t)) / (np.sqrt(v / (1 - beta2 ** t)) + 1e-8)) * mask
-        if t % checkpoint == 0 or t == num_iter:
-            value = objective(x)
-            if value is None:
-                return x, t, False
+        while grad is None:
+            if direction is None or not backtrack:
+                return x, max(t, 1), False
+            lr /= 2
+            if lr <= 1e-16:
+                return start, t, True
+            x = (start - lr * direction[0] / direction[1]) * mask
+            grad = gradient(x)
+        if t and (t % checkpoint == 0 or t == num_iter):
+            value = objective(x)  # in the domain: the gradient exists there
             if abs(previous - value) <= tol * abs(value):
                 return x, t, True
             previous = value
-    return x, num_iter, True
+        if t == num_iter:
+            return x, t, True
+        t += 1
+        m = beta1 * m + (1 - beta1) * grad
+        v = beta2 * v + (1 - beta2) * grad * grad
+        direction = (m / (1 - beta1 ** t), np.sqrt(v / (1 - beta2 ** t)) + 1e-8)
+        start, x = x, (x - lr * direction[0] / direction[1]) * mask
 
 
 def _barrier_inverse(A: np.ndarray, s: float) -> np.ndarray | None:
@@ -103,6 +119,10 @@ def _log_det_h(A: np.ndarray, s: float) -> float | None:
 
 class _Dagma(Learner):
     """Shared parameters, validation and central path of the DAGMA learners."""
+
+    # Whether a step out of the domain is first taken back at half the learning rate, inside the
+    # inner problem (the authors' linear code, while s > 0.9), before the problem is restarted.
+    backtracks: ClassVar[bool] = False
 
     def __init__(self, *, lambda1: float, T: int, mu_init: float, s: float | Sequence[float],
                  warm_iter: int, max_iter: int, lr: float, mu_factor: float = 0.1,
@@ -159,7 +179,7 @@ class _Dagma(Learner):
             for _ in range(self.max_restarts + 1):
                 x_new, taken, ok = _adam(x, mask, *problem(mu, s), lr=lr, num_iter=num_iter,
                                          beta1=self.beta1, beta2=self.beta2, tol=self.tol,
-                                         checkpoint=self.checkpoint)
+                                         checkpoint=self.checkpoint, backtrack=self.backtracks and s > 0.9)
                 steps += taken
                 if ok:
                     x = x_new
@@ -176,6 +196,7 @@ class DagmaLinear(_Dagma):
 
     name: ClassVar[str] = "dagma-linear"
     description: ClassVar[str] = "DAGMA, least squares + L1, log-det acyclicity barrier (Bello et al. 2022)"
+    backtracks: ClassVar[bool] = True
 
     def __init__(self, *, lambda1: float = 0.03, T: int = 5, mu_init: float = 1.0,
                  s: float | Sequence[float] = (1.0, 0.9, 0.8, 0.7, 0.6), warm_iter: int = 30000,
