@@ -6,7 +6,7 @@ also embedded as a base64 data URI, the CSS is inline, and every piece of text i
 ``page``, ``figure``, ``img`` and ``table`` are the one template, shared with the RL report.
 
 Numbers come from ``sweep.summarise`` (per universe, learner and n: the mean over dataset
-replicates and a 95% bootstrap CI, seeded), ``sweep.first_reaching`` and ``sweep.stable_from``
+replicates and a 95% CI, ``stats.mean_interval``), ``sweep.first_reaching`` and ``sweep.stable_from``
 (samples-to-target and stable points) and ``sweep.samples_to_target`` (Fig 8). Findings (where a
 learner does not beat a baseline, where we agree with the paper) are computed from those tables;
 "beats" compares means: a higher (or lower, by ``metrics.BETTER``) mean than the baseline's at
@@ -497,7 +497,7 @@ def targets_figure(panels: Sequence[tuple[str, pd.DataFrame]]) -> Figure:
 
 def scale_figure(scale: pd.DataFrame, top: float, paper: Mapping[str, Any] | None = None) -> Figure:
     """Fig 8: per target, the first n reaching it against the parameter (such as nodes), one line
-    per learner with its bootstrap CI as error bars; "never" is drawn as an x at ``top`` (the
+    per learner with its CI as error bars; "never" is drawn as an x at ``top`` (the
     largest sampled n), and a CI bound beyond the sampled sizes is cut at ``top``. With ``paper``,
     its stated first n per variable count are diamonds on the nodes axes."""
     groups = list(scale.groupby(["param", "metric", "op", "target"], sort=True))
@@ -699,7 +699,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
     """Each of the paper's stated numbers beside ours, with a computed verdict.
 
     - first n reaching the target: from the scale results (node count = variables; verdict by
-      equality, or the paper's n inside our bootstrap CI) and from the curves of the paper
+      equality, or the paper's n inside our CI) and from the curves of the paper
       universes with that many variables (``sweep.first_reaching``, equality);
     - stable point: the later of the SHD and precision curves' ``sweep.stable_from`` points,
       agreeing within ``STABLE_SLACK`` samples;
@@ -788,8 +788,11 @@ def _fig(fig: Figure, out_dir: Path, name: str, alt: str, caption: str) -> str:
     return img(uri, alt, caption)
 
 
-CI_NOTE = ("Bands and brackets are 95% bootstrap confidence intervals of the mean over dataset "
-           "replicates (each replicate's value is its mean over restarts; 1000 resamples, seed 0).")
+CI_NOTE = ("Bands and brackets are 95% confidence intervals of the mean over dataset replicates (each "
+           "replicate's value is its mean over restarts): Wilson's score interval where the values take "
+           "two levels, and where they all agree Wilson's interval for their place in the range the curve "
+           "takes over all n (so ten agreeing datasets do not give a zero-width band); otherwise the BCa "
+           "bootstrap (1000 resamples, seed 0).")
 
 
 def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | None) -> str:
@@ -925,7 +928,9 @@ def _scale_section(found: Runs, out_dir: Path, paper: Mapping[str, Any] | None) 
         return _p("This run has no scale results (the paper's Fig 8 comes from `causalbench scale`).")
     top = float(found.rows["n"].max())
     text = ("For each value of the parameter, the smallest n whose mean over datasets reaches the target, "
-            "with a 95% bootstrap CI (datasets resampled, the first n recomputed). An x at the top marks a "
+            "with a 95% CI found by inverting the per-n intervals of the mean: from the first n whose "
+            "interval reaches the target to the first n whose whole interval meets it (a coverage "
+            "simulation in the tests checks that it holds its level). An x at the top marks a "
             "target never reached within the sampled sizes; a bound of inf lies beyond them.")
     shown = scale.assign(learner=_labels(scale, "learner", "learner_params"),
                          target=[f"{m} {op} {fmt(float(t))}" for m, op, t in zip(scale["metric"], scale["op"],
@@ -980,7 +985,7 @@ def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any],
     lines += [f"{r.claim} in {r.where}: the paper says {r.paper}, we find {r.ours}; {r.verdict}."
               for r in table_.itertuples(index=False) if r.verdict.startswith("differs")]
     criteria = (f"Criteria: sample counts agree when equal, or when the paper's value lies inside our 95% "
-                f"bootstrap CI; stable points agree within {fmt(STABLE_SLACK)} samples (the paper read them "
+                f"CI; stable points agree within {fmt(STABLE_SLACK)} samples (the paper read them "
                 "by eye); values agree when the paper's lies inside our 95% CI.")
     return (_p(f"Source of the paper's numbers: {paper.get('source', 'given by the caller')}") +
             paragraphs(lines) + table(table_) + _p(criteria))

@@ -9,6 +9,10 @@
 * ``spearman``: Spearman's rank correlation with a percentile bootstrap interval over pairs.
 * ``proportion_interval``: Wilson's score interval for a share of ``n`` trials (Wilson 1927),
   which, unlike the normal interval, does not collapse to a point at 0 or 1.
+* ``bca_interval``: the BCa bootstrap interval of a mean (Efron 1987).
+* ``mean_interval``: the interval of a mean over datasets of a discrete or bounded score that the
+  sweep summaries use: Wilson for two-valued data and for agreeing values of a bounded score,
+  BCa otherwise.
 """
 from __future__ import annotations
 
@@ -75,3 +79,68 @@ def proportion_interval(successes: int, n: int, level: float = 0.95) -> tuple[fl
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
     return p, centre - half, centre + half
+
+
+def bca_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *, n_boot: int = 2000,
+                 seed: int = 0) -> tuple[float, float, float]:
+    """(mean, low, high): the bias-corrected and accelerated bootstrap interval of the mean
+    (Efron 1987) of the finite values.
+
+    With bootstrap means t*_b (``n_boot`` resamples drawn from ``default_rng([seed, m])``), the
+    bias correction z0 = Phi^-1(share of t*_b below the mean, ties counting 1/2) and the
+    acceleration a = sum(u_i^3) / (6 (sum u_i^2)^1.5) from the jackknife means (u_i = their mean
+    minus the i-th leave-one-out mean), the bounds are the quantiles of t* at
+    Phi(z0 + (z0 + z) / (1 - a (z0 + z))) for z = Phi^-1((1 -+ level) / 2). Unlike the percentile
+    interval it corrects for a skewed, biased bootstrap distribution. NaN bounds for fewer than
+    two values; zero width when all values agree (the bootstrap has nothing to resample).
+    """
+    x = _finite(values)
+    m = len(x)
+    if m == 0:
+        return math.nan, math.nan, math.nan
+    mean = float(x.mean())
+    if m < 2:
+        return mean, math.nan, math.nan
+    if np.ptp(x) == 0:
+        return mean, mean, mean
+    idx = np.random.default_rng([seed, m]).integers(0, m, (n_boot, m))
+    boot = x[idx].mean(axis=1)
+    share = (np.sum(boot < mean) + 0.5 * np.sum(boot == mean)) / n_boot
+    z0 = float(sps.norm.ppf(min(max(share, 0.5 / n_boot), 1 - 0.5 / n_boot)))
+    u = mean - (x.sum() - x) / (m - 1)  # jackknife: the mean minus each leave-one-out mean
+    a = float((u ** 3).sum() / (6 * (u ** 2).sum() ** 1.5))
+    z = sps.norm.ppf([(1 - level) / 2, (1 + level) / 2])
+    probs = sps.norm.cdf(z0 + (z0 + z) / (1 - a * (z0 + z)))
+    low, high = np.quantile(boot, probs)
+    return mean, float(low), float(high)
+
+
+def mean_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *,
+                  bounds: tuple[float, float] | None = None, n_boot: int = 2000,
+                  seed: int = 0) -> tuple[float, float, float]:
+    """(mean, low, high) of a mean over a few replicates of a discrete or bounded score, by an
+    interval that does not collapse where the values agree:
+
+    - two distinct values a < b: the data are a share p of b's; Wilson's interval for p
+      (``proportion_interval``) mapped to a + (b - a) p;
+    - one value v, with the score's range ``bounds = (lo, hi)`` known: Wilson's interval for the
+      share (v - lo) / (hi - lo) of m trials, mapped back: a score in [lo, hi] with that mean has
+      at most the variance of such a share, so the interval is conservative, and it does not
+      shrink to a point because 10 datasets happened to agree;
+    - otherwise ``bca_interval`` (one value without bounds: zero width).
+    """
+    x = _finite(values)
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    levels = np.unique(x)
+    mean = float(x.mean())
+    if len(levels) == 2:
+        a, b = float(levels[0]), float(levels[1])
+        _, lo, hi = proportion_interval(int(np.sum(x == b)), len(x), level)
+        return mean, a + (b - a) * lo, a + (b - a) * hi
+    if len(levels) == 1 and bounds is not None and bounds[1] > bounds[0]:
+        lo_b, hi_b = bounds
+        share = (mean - lo_b) / (hi_b - lo_b)
+        _, lo, hi = proportion_interval(share * len(x), len(x), level)
+        return mean, lo_b + (hi_b - lo_b) * lo, lo_b + (hi_b - lo_b) * hi
+    return bca_interval(x, level, n_boot=n_boot, seed=seed)

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import data, executor, learners, metrics, runs, universes
+from . import data, executor, learners, metrics, runs, stats, universes
 from .errors import InputError
 from .learners.base import NotConvergedWarning
 
@@ -488,22 +488,30 @@ def per_dataset(rows: pd.DataFrame) -> pd.DataFrame:
     return values.groupby(KEYS + ["n", "replicate"], sort=True).agg(agg).reset_index()
 
 
-def _boot_means(values: np.ndarray, n_boot: int, seed: int) -> np.ndarray:
-    """Means of ``n_boot`` resamples (with replacement) of ``values``; the resample indices
-    depend only on (seed, len(values)), so every group's CI is reproducible on its own."""
-    m = len(values)
-    idx = np.random.default_rng([seed, m]).integers(0, m, (n_boot, m))
-    return values[idx].mean(axis=1)
+def curve_range(ds: pd.DataFrame, metrics_: Sequence[str]) -> dict[tuple[Any, ...], tuple[float, float]]:
+    """Per (universe, universe_params, learner, learner_params, metric): the (min, max) of the
+    per-dataset values over every n of the curve (a ``per_dataset`` table): the support a
+    mean's interval assumes where the datasets at one n all agree."""
+    out = {}
+    for key, group in ds.groupby(KEYS, sort=False):
+        for metric in metrics_:
+            v = group[metric].to_numpy(dtype=float)
+            v = v[np.isfinite(v)]
+            if len(v):
+                out[(*key, metric)] = (float(v.min()), float(v.max()))
+    return out
 
 
 def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
               seed: int = 0) -> pd.DataFrame:
-    """Per (universe, learner, n) and metric: mean, std and a bootstrap CI over datasets.
+    """Per (universe, learner, n) and metric: mean, std and a CI over datasets.
 
     Long format, one row per (universe, universe_params, learner, learner_params, n, metric)
     with ``mean``, ``std`` (sample standard deviation, ddof=1, over datasets), ``ci_low`` and
-    ``ci_high`` (the (1-level)/2 and (1+level)/2 percentiles of ``n_boot`` bootstrap means of
-    the per-dataset values), ``count`` (datasets with a value), ``cells`` and ``failed`` (fits),
+    ``ci_high`` (``stats.mean_interval`` of the per-dataset values at ``level``: Wilson's interval
+    where they take two values, and, where they all agree, Wilson's interval for their place in
+    the range the curve's values take over all n (``curve_range``); BCa with ``n_boot``
+    resamples otherwise), ``count`` (datasets with a value), ``cells`` and ``failed`` (fits),
     ``datasets`` (replicates at the point) and ``successes`` (replicates with at least one
     successful fit). A dataset's value is its mean over restarts; datasets whose fits all failed
     are left out of the mean, so a point with ``successes < datasets`` rests on fewer datasets:
@@ -513,7 +521,7 @@ def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
         raise InputError(f"level: expected a number in (0, 1), got {level!r}")
     cols = metric_columns(rows)
     ds = per_dataset(rows)
-    lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
+    ranges = curve_range(ds, cols)
     out = []
     for key, group in ds.groupby(KEYS + ["n"], sort=True):
         cells, failed = int(group["cells"].sum()), int(group["failed"].sum())
@@ -524,8 +532,8 @@ def summarise(rows: pd.DataFrame, *, n_boot: int = 1000, level: float = 0.95,
             mean = float(v.mean()) if len(v) else math.nan
             std = float(v.std(ddof=1)) if len(v) > 1 else math.nan
             if len(v):
-                boot = _boot_means(v, n_boot, seed)
-                ci = float(np.percentile(boot, lo)), float(np.percentile(boot, hi))
+                ci = stats.mean_interval(v, level, bounds=ranges.get((*key[:4], metric)), n_boot=n_boot,
+                                         seed=seed)[1:]
             else:
                 ci = (math.nan, math.nan)
             out.append((*key, metric, mean, std, *ci, len(v), cells, failed, datasets, successes))
@@ -649,15 +657,17 @@ def scale_spec(universe: str, param: str, values: Sequence[Any], learners_: Sequ
 def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int = 1000,
                       level: float = 0.95, seed: int = 0, min_success: int | None = None) -> pd.DataFrame:
     """Per universe parameter value ``by`` (such as nodes) and learner: the smallest n whose
-    mean metric over datasets meets the target (such as ``precision>=0.75``), with a
-    bootstrap CI.
+    mean metric over datasets meets the target (such as ``precision>=0.75``), with a CI.
 
-    The CI resamples the dataset replicates with replacement (the same replicate indices at
-    every n), recomputes each n's mean over them and takes the first n that meets the target;
-    ``ci_low``/``ci_high`` are the (1-level)/2 and (1+level)/2 percentiles of those first-n
-    values (order statistics, so they are sampled sizes). A resample that never meets the
-    target counts as beyond the largest n: ``n`` is NaN when the data never meet it, and a
-    bound is inf when it lies beyond the sampled sizes.
+    The CI inverts the per-n intervals of the mean (``stats.mean_interval`` at ``level``, as in
+    ``summarise``): ``ci_low`` is the first n whose interval reaches the target at all (its
+    upper bound meets ``>=``), ``ci_high`` the first n whose whole interval meets it. If every
+    interval holds its mean, the true first-crossing n* lies between: before n* the true mean
+    misses the target, so no lower bound can meet it, and at n* the upper bound does. Unlike a
+    percentile bootstrap of the first n (biased low: the first crossing of noisy means comes
+    early, and the point sat at the top of its own interval), this holds its level: see
+    tests/test_sweep.py's coverage simulation. ``n`` is NaN when the means never meet the
+    target, and a bound is inf when it lies beyond the sampled sizes.
 
     Only sizes at which at least ``min_success`` datasets were fitted (by default all of them)
     can be the first n; ``excluded`` names the others with their counts.
@@ -668,7 +678,6 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
     if not params.map(lambda p: by in p).all():
         raise InputError(f"--param {by}: not a parameter of every universe in the run")
     ds[by] = params.map(lambda p: p[by])
-    lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     out = []
     for key, group in ds.groupby(KEYS, sort=True):
         table = group.pivot(index="replicate", columns="n", values=metric).sort_index(axis=1)
@@ -686,9 +695,15 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: failed sizes
             point = float(first(np.nanmean(M, axis=0)))
-            idx = np.random.default_rng([seed, len(M)]).integers(0, len(M), (n_boot, len(M)))
-            boot = first(np.nanmean(M[idx], axis=1))
-        ci = (float(np.percentile(boot, lo, method="lower")), float(np.percentile(boot, hi, method="higher")))
+        finite = M[np.isfinite(M)]
+        bounds = (float(finite.min()), float(finite.max())) if finite.size else None
+        intervals = np.array([stats.mean_interval(M[:, k], level, bounds=bounds, n_boot=n_boot, seed=seed)[1:]
+                              for k in range(M.shape[1])]).T  # 2 x sample sizes: low, high
+        reach, sure = (intervals[1], intervals[0]) if op in (">=", ">") else (intervals[0], intervals[1])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            reach = np.where(np.isnan(reach), np.nanmean(M, axis=0), reach)  # one dataset: no interval
+        ci = (float(first(reach)), float(first(sure)))
         out.append((key[0], group[by].iloc[0], key[2], key[3], metric, op, value,
                     point if math.isfinite(point) else math.nan, *ci, len(M),
                     excluded_points(points.reset_index(drop=True), pd.Series(ok))))

@@ -280,7 +280,9 @@ def test_paper_verdicts_are_computed(reproduction):
     table = report.paper_comparison(summary, found.scale, found.curves, paper)
     fig8 = table[table["where"].str.startswith("scale")].set_index("where")["verdict"]
     assert fig8["scale: paper-scaling nodes=2"] == "agrees"  # ours 1, the paper 1
-    assert fig8["scale: paper-scaling nodes=3"] == "differs: ours is earlier"  # ours 2, the paper 4
+    # ours 2, the paper 4: with 3 datasets, 3 of 3 at precision 1 leave Wilson's lower bound at
+    # 0.72 < 0.75, so no n surely meets the target and the CI [2, inf] holds the paper's 4
+    assert fig8["scale: paper-scaling nodes=3"] == "consistent: the paper's value lies inside our 95% CI"
     changed = report.paper_comparison(summary, found.scale, found.curves, {**paper, "first_n": {3: 2}})
     assert changed.loc[changed["where"] == "scale: paper-scaling nodes=3", "verdict"].item() == "agrees"
     curves_first = table[table["where"] == "paper-2var-independent"]

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from causalbench_sar import executor, learners, runs, sweep
+from causalbench_sar import executor, learners, runs, stats, sweep
 from causalbench_sar.errors import InputError
 from causalbench_sar.learners.base import FitInfo, Learner
 
@@ -316,13 +316,27 @@ def test_summarise_mean_std_and_ci():
         assert row["mean"] == pytest.approx(np.mean(v))
         assert row["count"] == len(v)
         if n == 4:
-            assert row["ci_low"] == row["ci_high"] == 2.0 and row["std"] == 0
+            # five agreeing values: Wilson's interval for their place in the curve's range, not a point
+            lo, hi = min(min(x) for x in vals.values()), max(max(x) for x in vals.values())
+            _, a, b = stats.proportion_interval((2.0 - lo) / (hi - lo) * 5, 5)
+            assert row["std"] == 0 and row["ci_low"] < 2.0 < row["ci_high"]
+            assert (row["ci_low"], row["ci_high"]) == pytest.approx((lo + (hi - lo) * a, lo + (hi - lo) * b))
         else:
             assert row["std"] == pytest.approx(np.std(v, ddof=1))
             assert row["ci_low"] < row["mean"] < row["ci_high"]
             # a 95% CI of a mean is about +-2 standard errors wide
             se = np.std(v, ddof=1) / np.sqrt(len(v))
             assert 2.5 * se < row["ci_high"] - row["ci_low"] < 5 * se
+
+
+def test_intervals_of_agreeing_discrete_values_do_not_collapse():
+    # The issue's example: shd_skeleton in {0, 1}; at n = 22 all ten datasets give 1. The
+    # percentile bootstrap said [1, 1]; Wilson's interval for 10 of 10 is [0.72, 1].
+    summary = sweep.summarise(synthetic({21: [1.0] * 6 + [0.0] * 4, 22: [1.0] * 10}, "shd_skeleton"))
+    at22 = summary[(summary.n == 22) & (summary.metric == "shd_skeleton")].iloc[0]
+    assert at22["ci_low"] == pytest.approx(0.7225, abs=1e-4) and at22["ci_high"] == pytest.approx(1.0)
+    at21 = summary[(summary.n == 21) & (summary.metric == "shd_skeleton")].iloc[0]
+    assert (at21["ci_low"], at21["ci_high"]) == pytest.approx(stats.proportion_interval(6, 10)[1:])
 
 
 def test_summarise_averages_restarts_and_skips_failures():
@@ -390,23 +404,50 @@ def test_parse_target():
         sweep.parse_target("precision=0.75")
 
 
-def test_samples_to_target_with_bootstrap_ci():
-    # nodes=2: every dataset reaches 0.75 from n=2. nodes=3: replicate means cross at n=4,
-    # but two of five datasets lag, so some resamples cross later. nodes=4 never does.
-    two = synthetic({1: [0.5] * 5, 2: [0.8] * 5, 3: [0.9] * 5}, universe_params='{"nodes": 2}')
-    three = synthetic({1: [0.5] * 5, 2: [0.6] * 5, 3: [0.7] * 5, 4: [1, 1, 1, 0.5, 0.5], 5: [0.9] * 5},
-                      universe_params='{"nodes": 3}')
-    four = synthetic({n: [0.1] * 5 for n in (1, 2, 3)}, universe_params='{"nodes": 4}')
-    out = sweep.samples_to_target(pd.concat([two, three, four]), "precision>=0.75", by="nodes", n_boot=400)
+def test_samples_to_target_with_its_ci():
+    # Values 0.5 or 1 per dataset, target mean >= 0.75, 10 datasets; Wilson intervals of the share
+    # of 1s, mapped to 0.5 + 0.5 p: 0/10 -> [0.5, 0.64], 4/10 -> [0.58, 0.84],
+    # 6/10 -> [0.66, 0.92], 10/10 -> [0.86, 1].
+    def ones(k: int) -> list[float]:
+        return [1.0] * k + [0.5] * (10 - k)
+
+    two = synthetic({1: ones(0), 2: ones(10), 3: ones(10)}, universe_params='{"nodes": 2}')
+    three = synthetic({1: ones(0), 2: ones(4), 3: ones(6), 4: ones(10)}, universe_params='{"nodes": 3}')
+    four = synthetic({n: [0.1] * 10 for n in (1, 2, 3)}, universe_params='{"nodes": 4}')
+    out = sweep.samples_to_target(pd.concat([two, three, four]), "precision>=0.75", by="nodes")
     got = out.set_index("nodes")
     assert list(got.index) == [2, 3, 4]
     assert got.loc[2, ["n", "ci_low", "ci_high"]].tolist() == [2, 2, 2]
-    assert got.loc[3, "n"] == 4 and got.loc[3, "ci_low"] == 4 and got.loc[3, "ci_high"] == 5
+    # the mean first meets 0.75 at n = 3 (0.8); its interval reaches it from n = 2 and holds it
+    # whole from n = 4
+    assert got.loc[3, ["n", "ci_low", "ci_high"]].tolist() == [3, 2, 4]
     assert np.isnan(got.loc[4, "n"]) and got.loc[4, "ci_low"] == np.inf
     with pytest.raises(InputError, match="unknown metric"):
         sweep.samples_to_target(two, "recall>=0.5", by="nodes")
     with pytest.raises(InputError, match="--param edges"):
         sweep.samples_to_target(two, "precision>=0.5", by="edges")
+
+
+def test_first_crossing_interval_holds_its_level_in_a_coverage_simulation():
+    """A universe whose curve is known: at sample size n each of 10 datasets scores 1 with
+    probability p(n) = 1 - 0.9 exp(-n / 6) and 0.75 otherwise (a paper_precision-like score), so
+    the true mean 0.75 + 0.25 p(n) first reaches 0.9 at n* = 5. Over 300 simulated runs the
+    nominal 95% interval must contain n* at least 90% of the time (the percentile bootstrap of
+    the first n covered 83% here)."""
+    rng = np.random.default_rng(11)
+    ns = list(range(1, 16))
+    p = {n: 1 - 0.9 * np.exp(-n / 6) for n in ns}
+    n_star = min(n for n in ns if 0.75 + 0.25 * p[n] >= 0.9)
+    assert n_star == 5
+    runs_ = 300
+    rows = pd.concat([synthetic({n: list(0.75 + 0.25 * (rng.random(10) < p[n])) for n in ns},
+                                universe_params=json.dumps({"nodes": 2, "run": k}), learner=f"run{k}")
+                      for k in range(runs_)])
+    rows["universe_params"] = '{"nodes":2}'
+    out = sweep.samples_to_target(rows, "precision>=0.9", by="nodes")
+    assert len(out) == runs_
+    covered = ((out["ci_low"] <= n_star) & (n_star <= out["ci_high"])).mean()
+    assert covered >= 0.9
 
 
 def test_scale_end_to_end(tmp_path):
