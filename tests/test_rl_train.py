@@ -176,7 +176,7 @@ def test_tie_writes_rows_checks_and_a_report(tmp_path):
     html = (tmp_path / "tie" / "report" / "index.html").read_text()
     # 800 timesteps teach nothing: the report says so before anything else
     assert html.index("Checks") < html.index("RL outcome against discovery quality")
-    assert "Warning: 8 of 8 runs end within noise of their untrained policy" in html
+    assert "Warning: 8 of 8 runs end within noise of their untrained policy" in html and "class=\"note\"" in html
     assert "causal knowledge shows no measurable value" in html
     for part in ("Tables I", "episode.png", "outcome-vs-shd.png", "Spearman"):
         assert part in html or (tmp_path / "tie" / "report" / part).exists()

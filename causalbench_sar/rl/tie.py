@@ -607,39 +607,42 @@ def _tie_scores(rows: pd.DataFrame) -> pd.DataFrame:
 def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
     """The built-in checks, in plain words first: the value of causal knowledge (oracle against
     none, paired over seeds), the learning-time reduction in the paper's form, the belief
-    ablation of the trained oracle, and the runs that learned nothing measurable."""
+    ablation of the trained oracle, and the runs that learned nothing measurable (in a note)."""
     value = analysis.causal_value(rows)
     lines: list[str] = []
     headline = value[value["column"].isin([analysis.T_TARGET, "mgr_auc"])] if len(value) else value
-    pays = bool(len(headline)) and (headline["verdict"] == "oracle better").any()
-    if not pays:
-        lines.append("<strong>In this scenario causal knowledge shows no measurable value, so SHD cannot tie to "
-                     "outcome here</strong>: the oracle does not beat the none agent on timesteps to MGR 0.9 or "
-                     "on MGR AUC (95% intervals of the paired differences over seeds include 0 or favour none).")
+    if not (bool(len(headline)) and (headline["verdict"] == "oracle better").any()):
+        lines.append("In this scenario causal knowledge shows no measurable value, so SHD cannot tie to outcome here: "
+                     "the oracle does not beat the none agent on timesteps to MGR 0.9 or on MGR AUC (the 95% "
+                     "intervals of the paired differences over seeds include 0 or favour none).")
     else:
-        won = ", ".join(headline.loc[headline["verdict"] == "oracle better", "outcome"])
-        lines.append(f"<strong>Causal knowledge pays here</strong>: the oracle beats the none agent on {won} "
-                     "(the 95% interval of the paired difference over seeds excludes 0).")
+        won = " and ".join(headline.loc[headline["verdict"] == "oracle better", "outcome"])
+        lines.append(f"Causal knowledge pays here: the oracle beats the none agent on {won} (the 95% interval of "
+                     "the paired difference over seeds excludes 0).")
+    reached = rows[rows["agent"].isin(["oracle", "none"])][analysis.T_TARGET].notna()
     red = analysis.time_reduction(rows)
-    if math.isfinite(red[0]):
+    if reached.any() and math.isfinite(red[0]):
         lines.append(f"Learning-time reduction (the paper's headline form, 'over 24.5%'): the oracle reaches MGR "
                      f"{TARGET_MGR:g} in {100 * red[0]:.1f}% fewer timesteps than none"
                      + (f" (95% CI {100 * red[1]:.1f}% to {100 * red[2]:.1f}%)" if math.isfinite(red[1]) else "")
-                     + ", censored runs counted at their budget.")
+                     + f"; {int((~reached).sum())} of {len(reached)} oracle and none runs never got there and count "
+                     "at their budget.")
+    else:
+        lines.append(f"Learning-time reduction: not measurable, since no oracle or none run reached MGR {TARGET_MGR:g}.")
     abl = analysis.ablation(rows)
     if len(abl):
-        worse = abl.loc[abl.get("verdict", pd.Series(dtype=str)) == "worse than true", "belief"].tolist()
-        lines.append("Belief ablation: the trained oracle does worse with its belief "
-                     + (" or ".join(worse) + " than with the true one, so <strong>the policy uses its belief"
-                        "</strong>." if worse else "replaced by any other, so <strong>the policy does not measurably "
-                        "use its belief</strong>."))
-    flat = analysis.no_signal(rows, int(spec.get("eval_episodes") or _eval_episodes(spec)))
-    if len(flat):
-        lines.append(f"<strong>Warning: {len(flat)} of {len(rows)} runs end within noise of their untrained "
-                     f"policy</strong> (final MGR not significantly above the MGR at 0 timesteps): "
-                     + ", ".join(flat["cell"].astype(str)) + ". Their outcomes say nothing about discovery "
-                     "quality; train longer.")
+        worse = abl.loc[abl["verdict"] == "worse than true", "belief"].tolist() if "verdict" in abl else []
+        lines.append("Belief ablation: the trained oracle does worse with its belief " + " or ".join(worse)
+                     + " than with the true one, so the policy uses its belief." if worse else
+                     "Belief ablation: no replaced belief makes the trained oracle measurably worse, so the policy "
+                     "does not measurably use its belief.")
     body = report.paragraphs(lines)
+    flat = analysis.no_signal(rows, _eval_episodes(spec))
+    if len(flat):
+        body += report.paragraphs([f"Warning: {len(flat)} of {len(rows)} runs end within noise of their untrained "
+                                   "policy (final MGR not significantly above the MGR at 0 timesteps, two-proportion "
+                                   "z test at 95%): " + ", ".join(flat["cell"].astype(str)) + ". Their outcomes say "
+                                   "nothing about discovery quality; train longer."], cls="note")
     if len(value):
         body += report.table(value.drop(columns=["column", "diff", "low", "high"]))
     if len(abl):
