@@ -85,22 +85,24 @@ def time_reduction(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> tu
 
 def ablation(rows: pd.DataFrame, agent: str = "oracle") -> pd.DataFrame:
     """The trained ``agent`` under each replaced belief (``ablation_<belief>_mgr``/``_mii``
-    columns): mean MGR and MII with t intervals over seeds, and the paired MGR difference from
-    ``true`` with its interval and verdict."""
+    columns): mean MGR and MII with t intervals over seeds, their paired differences from
+    ``true`` with intervals, and a verdict: worse than true where MGR is significantly lower or
+    MII (wasted pushes) significantly higher."""
     part = rows[rows["agent"] == agent]
     if part.empty or "ablation_true_mgr" not in part:
         return pd.DataFrame()
-    true = part["ablation_true_mgr"].astype(float).to_numpy()
+    true = {m: part[f"ablation_true_{m}"].astype(float).to_numpy() for m in ("mgr", "mii")}
     out = []
     for belief in BELIEFS:
-        mgr = part[f"ablation_{belief}_mgr"].astype(float).to_numpy()
-        rec = {"belief": belief, "MGR": _ci(*stats.t_interval(mgr)),
-               "MII": _ci(*stats.t_interval(part[f"ablation_{belief}_mii"].astype(float)))}
+        got = {m: part[f"ablation_{belief}_{m}"].astype(float).to_numpy() for m in ("mgr", "mii")}
+        rec: dict[str, Any] = {"belief": belief, "MGR": _ci(*stats.t_interval(got["mgr"])),
+                               "MII": _ci(*stats.t_interval(got["mii"]))}
         if belief != "true":
-            d = stats.paired_difference(mgr, true)
-            rec["MGR - MGR(true)"] = _ci(*d)
-            rec["verdict"] = ("worse than true" if d[2] < 0 else "better than true" if d[1] > 0
-                              else "no significant difference") if math.isfinite(d[1]) else "–"
+            dm, di = stats.paired_difference(got["mgr"], true["mgr"]), stats.paired_difference(got["mii"], true["mii"])
+            rec["MGR - MGR(true)"], rec["MII - MII(true)"] = _ci(*dm), _ci(*di)
+            worse = [name for name, d, bad in (("MGR", dm, dm[2] < 0), ("MII", di, di[1] > 0))
+                     if math.isfinite(d[1]) and bad]
+            rec["verdict"] = ("worse than true on " + " and ".join(worse)) if worse else "no significant difference"
         out.append(rec)
     return pd.DataFrame(out)
 

@@ -631,8 +631,10 @@ def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
         lines.append(f"Learning-time reduction: not measurable, since no oracle or none run reached MGR {TARGET_MGR:g}.")
     abl = analysis.ablation(rows)
     if len(abl):
-        worse = abl.loc[abl["verdict"] == "worse than true", "belief"].tolist() if "verdict" in abl else []
-        lines.append("Belief ablation: the trained oracle does worse with its belief " + " or ".join(worse)
+        verdicts = abl["verdict"].fillna("") if "verdict" in abl else pd.Series(dtype=str)
+        worse = [f"{b} ({v.removeprefix('worse than true on ')})" for b, v in zip(abl["belief"], verdicts)
+                 if v.startswith("worse")]
+        lines.append("Belief ablation: the trained oracle does worse with its belief " + ", ".join(worse)
                      + " than with the true one, so the policy uses its belief." if worse else
                      "Belief ablation: no replaced belief makes the trained oracle measurably worse, so the policy "
                      "does not measurably use its belief.")
