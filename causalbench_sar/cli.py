@@ -438,7 +438,8 @@ def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
                                               help="NAME[:k=v,...] (default: the scenario's)."),
         scenario: ScenarioOpt = "sar-camera",
         learner: str = typer.Option("ges", "--learner", "-l", help="NAME[:k=v,...][,NAME...]: one or more learners."),
-        samples: str = typer.Option("2,4,8,16,32", "--samples", help="Discovery sample sizes."),
+        samples: str = typer.Option("2,4,8,16,32", "--samples",
+                                    help="Discovery sample sizes; none: only the oracle and none agents."),
         seeds: int = typer.Option(5, "--seeds", help="A2C seeds per point."),
         timesteps: Optional[int] = typer.Option(None, "--timesteps",
                                                 help="Training budget per run (default: the scenario's)."),
@@ -456,7 +457,8 @@ def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
 
     learners_ = [parse_spec(text) for text in split_specs(learner)]
     where = _run_dir(run_dir, "tie")
-    tie_.tie(universe, learners_, run_dir=where, scenario=scenario, samples=sweep.parse_range(samples),
+    sizes = [] if samples.strip().lower() == "none" else sweep.parse_range(samples)
+    tie_.tie(universe, learners_, run_dir=where, scenario=scenario, samples=sizes,
              seeds=seeds, timesteps=timesteps, objects=objects, online=online,
              options={"envs": envs} if envs is not None else None, backend=backend, jobs=jobs,
              scheduler=scheduler, command=sys.argv, announce=lambda note: out.print(f"tie: {note}"))

@@ -208,8 +208,9 @@ def _check(options: Mapping[str, Any]) -> None:
 
 
 def _samples(samples: Sequence[int]) -> list[int]:
+    """Distinct discovery sizes >= 1, sorted; none at all runs only the oracle and none agents."""
     out = [train_._int("--samples", n, 1) for n in samples]
-    if not out or len(set(out)) != len(out):
+    if len(set(out)) != len(out):
         raise InputError(f"--samples: expected distinct sizes >= 1, got {list(samples)}")
     return sorted(out)
 
@@ -229,7 +230,9 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
     ``run_dir``; return one row per run (agent, learner, n, seed, SHD and scores of the learned
     graph, the curve's summary, and for agents with a belief the belief ablation).
 
-    ``scenario`` gives the world and A2C defaults (and the universe when ``universe`` is None);
+    With no ``samples`` only the oracle and none agents (and online) run: the value of causal
+    knowledge alone. ``scenario`` gives the world and A2C defaults (and the universe when
+    ``universe`` is None);
     ``timesteps`` defaults to the scenario's ``tie_timesteps``; ``options`` more ``train``
     settings for every run (``envs``, ``eval_every``, ``immovable_penalty``, ...).
     ``announce`` receives the plan and its estimated wall time before anything runs. With
