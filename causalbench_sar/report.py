@@ -1,5 +1,7 @@
 """HTML/PNG reports of a run: curves with CI bands, the paper's twin-axis view, samples to target,
-the variable-count plot (Fig 8), baselines, the comparison with the paper, runtime and metadata.
+the variable-count plot (Fig 8), baselines (empty, random, and the sortnregress artefact
+baselines), the artefact checks (the data's var- and R^2-sortability per universe), the comparison
+with the paper, runtime and metadata.
 
 A report is one ``index.html`` that opens offline: every figure is a PNG written next to it and
 also embedded as a base64 data URI, the CSS is inline, and every piece of text is HTML-escaped.
@@ -40,8 +42,25 @@ BASELINES: dict[str, str] = {
     "empty": "the empty graph",
     "random": "a random DAG (edge probability fixed at its density, 0.5 by default, whatever the truth)",
     "random-true-density": "a random DAG with the truth's edge density (a baseline that knows the true edge count)",
+    "sortnregress": ("sortnregress (orders the variables by marginal variance, then regresses each on its "
+                     "predecessors: a baseline that exploits var-sortability, Reisach et al. 2021)"),
+    "r2-sortnregress": ("r2-sortnregress (orders the variables by their R^2 given all others, then regresses: a "
+                        "baseline that exploits R^2-sortability, Reisach et al. 2023)"),
 }
 """Learners that are baselines, and how the report names them in sentences."""
+
+BASELINE_STYLE: dict[str, tuple[Any, str]] = {
+    "empty": ("black", "--"), "random": ("0.45", ":"), "random-true-density": ("0.6", "-."),
+    "sortnregress": ("#a0522d", (0, (5, 1, 1, 1, 1, 1))), "r2-sortnregress": ("#d2691e", (0, (1, 1))),
+}
+"""Each baseline's colour and line style in the curve plots (mean lines, no band)."""
+
+SORTABILITY = ("var_sortability", "r2_sortability")
+"""The artefact checks stored on every row: the data's var- and R^2-sortability."""
+
+SORTABILITY_WARN = 0.9
+"""Sortability above which the report warns (Reisach et al. 2021): sorting by the score alone then
+recovers most of the causal order, so a learner's score there may come from the data's scale."""
 
 CURVE_METRICS = ("shd", "precision")
 """The corrected metrics drawn against samples for every run (directed SHD, edge precision)."""
@@ -302,10 +321,14 @@ def _figure_of(name: str, params: str) -> str | None:
 def summary_table(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int = 0) -> pd.DataFrame:
     """``sweep.summarise`` of the named metrics (those present), labelled (columns ``U``, ``L``),
     with the empty baseline computed from each universe's true graph when the run did not fit it
-    (an empty prediction does not depend on the data, so its scores are exact; ``count`` 0)."""
+    (an empty prediction does not depend on the data, so its scores are exact; ``count`` 0), and
+    the sortnregress baseline from a ``--sortnregress`` sweep's artefact columns
+    (``sortnregress_rows``) when the run did not fit it as a learner."""
     present = [m for m in metric_names if m in rows.columns]
     cols = sweep.KEYS + ["n", "replicate", "restart", "error", *present]
-    summary = sweep.summarise(rows[cols], seed=seed)
+    artefact = sortnregress_rows(rows, present)
+    summary = sweep.summarise(pd.concat([rows[cols], artefact], ignore_index=True) if len(artefact) else rows[cols],
+                              seed=seed)
     if not (rows["learner"] == "empty").any():
         extra = []
         for (u, up), group in rows.groupby(["universe", "universe_params"], sort=True):
@@ -319,6 +342,58 @@ def summary_table(rows: pd.DataFrame, metric_names: Sequence[str], *, seed: int 
                       for n in sorted(group["n"].unique()) for m in present]
         summary = pd.concat([summary, pd.DataFrame(extra, columns=summary.columns)], ignore_index=True)
     return _label(summary)
+
+
+def sortnregress_rows(rows: pd.DataFrame, metric_names: Sequence[str]) -> pd.DataFrame:
+    """The sortnregress artefact check of a sweep run with ``--sortnregress`` (columns
+    ``sortnregress_<metric>``, the same on every row of a dataset) as rows of a learner
+    ``sortnregress``, one per dataset (universe, n, replicate, restart); a dataset with no value
+    is a failed fit. Empty when the run has no such columns or fitted sortnregress itself."""
+    extra = [m for m in metric_names if f"{sweep.SORTNREGRESS}_{m}" in rows.columns]
+    keys = ["universe", "universe_params", "n", "replicate", "restart"]
+    if not extra or (rows["learner"] == sweep.SORTNREGRESS).any():
+        return pd.DataFrame(columns=sweep.KEYS + ["n", "replicate", "restart", "error", *metric_names])
+    data = rows.drop_duplicates(keys)[keys + [f"{sweep.SORTNREGRESS}_{m}" for m in extra]]
+    data = data.rename(columns={f"{sweep.SORTNREGRESS}_{m}": m for m in extra})
+    fitted = data[extra].notna().any(axis=1)
+    return data.assign(learner=sweep.SORTNREGRESS, learner_params="{}",
+                       error=np.where(fitted, "", "sortnregress artefact check not fitted"))
+
+
+def sortability_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per universe (columns ``U``, ``universe``, ``universe_params``): the mean over its datasets
+    (each (n, replicate, restart) once, whatever the learners) of the data's var- and
+    R^2-sortability (``metrics.sortability``; NaN where undefined, such as a truth with no edge),
+    with ``datasets`` (datasets in the run) and ``<score> datasets`` (those with a value)."""
+    present = [c for c in SORTABILITY if c in rows.columns]
+    keys = ["universe", "universe_params", "n", "replicate", "restart"]
+    data = _label(rows.drop_duplicates(keys).assign(learner="", learner_params="{}"))
+    out = []
+    for (U, u, up), g in data.groupby(["U", "universe", "universe_params"], sort=False):
+        values = {c: g[c].astype(float) for c in present}
+        out.append((U, u, up, len(g), *(v.mean() for v in values.values()),
+                    *(int(v.notna().sum()) for v in values.values())))
+    return pd.DataFrame(out, columns=["U", "universe", "universe_params", "datasets", *present,
+                                      *(f"{c} datasets" for c in present)])
+
+
+def sortability_warnings(table_: pd.DataFrame) -> list[str]:
+    """Plain sentences for each universe whose mean sortability (``sortability_table``) exceeds
+    ``SORTABILITY_WARN``."""
+    out = []
+    for r in table_.itertuples(index=False):
+        values = r._asdict()
+        var, r2 = values.get("var_sortability", math.nan), values.get("r2_sortability", math.nan)
+        if var > SORTABILITY_WARN:
+            out.append(f"{r.U}: var-sortability {fmt(var)} > {fmt(SORTABILITY_WARN)}: sorting the variables by "
+                       "their variance alone recovers most of the causal order (Reisach et al. 2021). "
+                       "A learner can score well here from the data's scale rather than from learning; "
+                       "compare it with sortnregress.")
+        if r2 > SORTABILITY_WARN:
+            out.append(f"{r.U}: R^2-sortability {fmt(r2)} > {fmt(SORTABILITY_WARN)}: sorting by R^2 (each "
+                       "variable regressed on all others) recovers most of the causal order, and standardising "
+                       "does not change R^2; compare the learners with r2-sortnregress.")
+    return out
 
 
 def _curve(summary: pd.DataFrame, U: str, L: str, metric: str) -> pd.DataFrame:
@@ -339,8 +414,7 @@ def _learner_order(summary: pd.DataFrame) -> list[str]:
 def _palette(labels: Sequence[str]) -> dict[str, Any]:
     learners_ = [lb for lb in labels if not _is_baseline(lb)]
     colours = dict(zip(learners_, sns.color_palette("colorblind", max(len(learners_), 1))))
-    grey = {"empty": "black", "random": "0.45", "random-true-density": "0.6"}
-    return {**colours, **{lb: grey.get(lb.split(" ")[0], "0.45") for lb in labels if _is_baseline(lb)}}
+    return {**colours, **{lb: BASELINE_STYLE[lb.split(" ")[0]][0] for lb in labels if _is_baseline(lb)}}
 
 
 def ranges(values: Sequence[float], grid: Sequence[float]) -> str:
@@ -368,8 +442,7 @@ def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool
     """One curve: its mean line with its CI band (a baseline: the line alone). Points resting on
     fewer successful datasets than ``min_success`` (default: all) are drawn hollow, and every
     point with a failed dataset also gets a cross."""
-    base = label.split(" ")[0]
-    line = {"empty": "--", "random-true-density": "-."}.get(base, ":")
+    line = BASELINE_STYLE.get(label.split(" ")[0], (None, ":"))[1]
     style = dict(ls=line, lw=1.6) if dashed else dict(ls="-", lw=1.8)
     ax.plot(curve["n"], curve["mean"], color=colour, label=label, marker="" if dashed else "o", ms=3, **style)
     if not dashed:
@@ -385,7 +458,7 @@ def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool
 def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str], *,
                   min_success: int | None = None) -> Figure:
     """One universe: each metric against samples, every learner overlaid with its 95% CI band,
-    the baselines dashed (empty), dotted (random) and dash-dotted (random-true-density)."""
+    the baselines as mean lines in their ``BASELINE_STYLE``."""
     order = _learner_order(summary[summary["U"] == U])
     colours = _palette(order)
     with _style():
@@ -843,9 +916,10 @@ def _failure_lines(summary: pd.DataFrame, min_success: int | None) -> list[str]:
 def _curves_section(summary: pd.DataFrame, out_dir: Path, min_success: int | None = None) -> str:
     parts = [_p("Each universe's directed SHD and edge precision against the number of samples, every "
                 "learner overlaid with its 95% CI band; the empty graph is dashed (black), random (fixed "
-                "density) dotted (grey) and random-true-density (the truth's density) dash-dotted (light "
-                "grey) on the same axes (baselines as mean lines only; their values are tabulated under "
-                "Baselines).")]
+                "density) dotted (grey), random-true-density (the truth's density) dash-dotted (light "
+                "grey), and sortnregress and r2-sortnregress (the artefact baselines, brown) dash-dot-dotted "
+                "and dotted on the same axes (baselines as mean lines only; their values are tabulated "
+                "under Baselines).")]
     need = "every dataset" if min_success is None else f"at least {min_success} datasets"
     parts.append(_p(f"A point is drawn hollow when fewer than {need} of its datasets were fitted (the "
                     "mean then rests on the fits that succeeded) and is left out of first n and stable n; "
@@ -968,6 +1042,32 @@ def _baselines_section(summary: pd.DataFrame, rows: pd.DataFrame, paper: Mapping
         spans = spans[[m for m in SUMMARY_METRICS if m in spans.columns]].reset_index()
         parts.append("<h3>What the baselines score (range of the mean over n)</h3>" +
                      table(spans.rename(columns={"U": "universe", "L": "baseline"})))
+    return "".join(parts)
+
+
+def _artefact_section(found: Runs, summary: pd.DataFrame) -> str:
+    table_ = sortability_table(found.rows)
+    present = [c for c in SORTABILITY if c in table_.columns]
+    if not present:
+        return _p("This run stores no sortability values.")
+    parts = [_p("Var-sortability and R^2-sortability of the data (Reisach et al. 2021, 2023): over pairs joined by "
+                "a directed path of the truth, the share whose variance (or R^2 given all other variables) "
+                "rises along the path; 0.5 is chance, 1 means sorting by the score alone gives the causal "
+                "order. Mean over each universe's datasets (each dataset once, n and replicates pooled); "
+                f"undefined where the truth has no edge. Above {fmt(SORTABILITY_WARN)} the numbers of any "
+                "learner there may reflect the data's scale, not learning: compare them with the sortnregress "
+                "baselines.")]
+    warnings_ = sortability_warnings(table_)
+    if warnings_:
+        parts.append(paragraphs(warnings_, "note"))
+    parts.append(table(table_.drop(columns=["universe", "universe_params"]).rename(columns={"U": "universe"})))
+    sorters = [b for b in ("sortnregress", "r2-sortnregress") if b in set(summary["learner"])]
+    if sorters:
+        parts.append(_p(f"{' and '.join(sorters)} run beside the learners: their curves are in the plots, and "
+                        "the baseline statements say where a learner does not beat them."))
+    else:
+        parts.append(_p("This run has no sortnregress baseline (add --learner sortnregress, or --sortnregress "
+                        "to a curve sweep).", "note"))
     return "".join(parts)
 
 
@@ -1094,6 +1194,7 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         ("Run", _overview(found, summary, chosen)),
         ("SHD and precision against samples", _curves_section(summary, out, min_success)),
         ("Baselines: empty and random", _baselines_section(summary, found.curves, chosen)),
+        ("Artefact checks: sortability", _artefact_section(found, summary)),
         ("The paper's view (twin axes)", _twin_section(summary, out, chosen, min_success)),
         ("Samples to target", _targets_section(summary, out, chosen, min_success)),
         ("Variable count (Fig 8)", _scale_section(found, out, chosen)),

@@ -5,8 +5,10 @@ Figs 3-7: the five paper universes, n = 1..30, 10 datasets per n, CausalNex's
 max_iter 50), scored by the skeleton SHD and the paper's "precision" (cdt's AUPR of the
 undirected skeletons, the metric ``paper_precision``). Beside it run the corrected metrics
 (directed SHD, edge precision: every row carries every metric), the modern learners of the bank
-that fit the time budget, and the ``empty``, ``random`` (a random DAG of fixed density 0.5) and
-``random-true-density`` (a random DAG with the truth's edge density) baselines.
+that fit the time budget (notears-linear), the artefact baseline ``sortnregress`` (it exploits
+var-sortability; the report draws it beside the learners and says where they do not beat it),
+and the ``empty``, ``random`` (a random DAG of fixed density 0.5) and ``random-true-density``
+(a random DAG with the truth's edge density) baselines.
 
 Fig 8: ``paper-scaling`` (continuous uniform nodes, Node_1 += Node_0) at 2..9 nodes (the
 figure's range; ``max_nodes=19`` gives the original script's 0.9 variant's range), n = 1..29,

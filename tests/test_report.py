@@ -22,7 +22,7 @@ NS = range(1, 6)
 REPS = 3
 N1_ERROR = "InputError: X: 1 row(s); at least 2 are needed <&>"
 SECTIONS = ("Run", "SHD and precision against samples", "Baselines: empty and random",
-            "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
+            "Artefact checks: sortability", "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
             "Runtime, convergence and errors", "Run metadata")
 
 
@@ -225,6 +225,69 @@ def test_empty_graph_high_scores_are_flagged(curve_report):
     # paper_precision of the empty graph: 1 when the truth is empty too, (1 + 2/9)/2 with one edge
     assert f"scores paper_precision 1 in paper-2var-independent, {(1 + 2 / 9) / 2:.2f} in paper-3var-one-parent" in text
     assert "In paper-2var-independent the true graph has no edges" in text
+
+
+def _with_sortability(rows: list[dict], var: dict[str, float], r2: dict[str, float]) -> list[dict]:
+    """Rows whose var- and R^2-sortability are ``var[universe] + 0.01 * replicate`` (and r2 alike):
+    the same for every learner on a dataset, as a sweep stores them."""
+    return [{**r, "var_sortability": var[r["universe"]] + 0.01 * r["replicate"],
+             "r2_sortability": r2[r["universe"]] + 0.01 * r["replicate"]} for r in rows]
+
+
+def test_sortability_is_summarised_per_universe_and_warns_above_0_9(tmp_path):
+    rows = _with_sortability(curve_rows(), {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.94},
+                             {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.6})
+    table = report.sortability_table(pd.DataFrame(rows)).set_index("U")
+    one = table.loc["paper-3var-one-parent"]
+    # one value per dataset (n = 1..5, 3 replicates), not per fit: 0.94 + mean(0, 0.01, 0.02)
+    assert one["datasets"] == len(NS) * REPS and one["var_sortability datasets"] == len(NS) * REPS
+    assert one["var_sortability"] == pytest.approx(0.95) and one["r2_sortability"] == pytest.approx(0.61)
+    assert np.isnan(table.loc["paper-2var-independent", "var_sortability"])  # the truth has no edge
+    lines = report.sortability_warnings(table.reset_index())
+    assert len(lines) == 1 and lines[0].startswith("paper-3var-one-parent: var-sortability 0.95 > 0.9")
+    text = report.write_report(write_run(tmp_path / "run", "curve", rows), tmp_path / "out").read_text()
+    assert report.esc(lines[0]) in text and "This run has no sortnregress baseline" in text
+    calm = _with_sortability(curve_rows(), {"paper-2var-independent": 0.5, "paper-3var-one-parent": 0.5},
+                             {"paper-2var-independent": 0.95, "paper-3var-one-parent": 0.5})
+    lines = report.sortability_warnings(report.sortability_table(pd.DataFrame(calm)))
+    assert len(lines) == 1 and lines[0].startswith("paper-2var-independent: R^2-sortability 0.96 > 0.9")
+
+
+def _sortnregress_truth(rows: list[dict]) -> list[dict]:
+    """sortnregress fits beside the made-up ones: the truth itself at every n >= 2."""
+    out = []
+    for r in rows:
+        if r["learner"] != "empty":
+            continue
+        truth = universes.get(r["universe"]).true_adjacency()
+        fit = {} if r["error"] else metrics.evaluate(truth, truth.astype(float))
+        out.append({**r, **fit, "learner": "sortnregress", "cell": r["cell"].replace("|empty", "|sortnregress")})
+    return rows + out
+
+
+def test_learners_are_compared_with_sortnregress(tmp_path):
+    rows = _sortnregress_truth(curve_rows())
+    summary = report.summary_table(pd.DataFrame(rows), ("shd", "precision"))
+    assert report._learner_order(summary)[-1] == "sortnregress"  # drawn with the baselines
+    lines = report.baseline_findings(summary, ["shd"])
+    assert (f"notears-lasso does not beat {report.BASELINES['sortnregress']} (sortnregress) on shd at n = 2–5 "
+            "in paper-3var-one-parent: worse at n = 2–3; tied at n = 4–5") in " ".join(lines)
+    text = report.write_report(write_run(tmp_path / "run", "curve", rows), tmp_path / "out").read_text()
+    assert "sortnregress run beside the learners" in text and "exploits var-sortability" in text
+
+
+def test_the_sortnregress_artefact_columns_of_a_sweep_become_its_curve():
+    rows = pd.DataFrame(curve_rows())
+    truth_fit = {m: v for m, v in metrics.evaluate(np.zeros((2, 2)), np.zeros((2, 2))).items()}
+    rows["sortnregress_shd"] = np.where(rows["universe"] == "paper-2var-independent", truth_fit["shd"], 2.0)
+    rows.loc[rows["n"] == 1, "sortnregress_shd"] = np.nan  # no fit at n = 1
+    summary = report.summary_table(rows, ("shd",))
+    mine = summary[(summary["L"] == "sortnregress") & (summary["metric"] == "shd")].set_index(["U", "n"])
+    assert mine.loc[("paper-3var-one-parent", 3), "mean"] == 2.0
+    assert mine.loc[("paper-3var-one-parent", 3), "datasets"] == REPS  # one row per dataset, not per fit
+    assert mine.loc[("paper-2var-independent", 1), "successes"] == 0
+    fitted = pd.DataFrame(_sortnregress_truth(curve_rows()))
+    assert len(report.sortnregress_rows(fitted.assign(sortnregress_shd=0.0), ["shd"])) == 0  # fitted: no copy
 
 
 def test_empty_baseline_is_computed_when_the_run_has_none():

@@ -11,6 +11,7 @@ def test_specs_follow_the_paper_settings():
     curves, scale = specs["curves"], specs["scale"]
     assert [u for u, _ in curves.universes] == list(reproduce.PAPER_UNIVERSES)
     assert ("notears-lasso", {"w_threshold": 0.8, "beta": 0.01, "max_iter": 50}) in curves.learners
+    assert ("sortnregress", {}) in curves.learners  # the artefact baseline, beside the learners
     assert curves.samples == list(range(1, 31)) and curves.datasets == 10
     assert [p["nodes"] for _, p in scale.universes] == list(range(2, 10)) and scale.samples == list(range(1, 30))
 
