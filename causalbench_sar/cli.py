@@ -45,6 +45,8 @@ Jobs = Annotated[Optional[int], typer.Option("--jobs", "-j", help="Parallel work
 Backend = Annotated[str, typer.Option("--backend", help=BACKEND_HELP)]
 Scheduler = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address.")]
 RunDir = Annotated[Optional[Path], typer.Option("--run-dir", help="Where results go (resumes).")]
+Standardize = Annotated[bool, typer.Option("--standardize", help="Every learner fits each dataset standardised "
+                                           "(columns centred, unit variance); default: raw data.")]
 
 
 def _emit(obj: Any) -> None:
@@ -244,6 +246,7 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
           restarts: int = typer.Option(1, "--restarts", help="Fits per dataset (random inits or bootstrap)."),
           bootstrap: bool = typer.Option(False, "--bootstrap", help="Restarts fit row resamples."),
           sortnregress: bool = typer.Option(False, "--sortnregress", help="Add the sortnregress artefact check."),
+          standardize: Standardize = False,
           seed: Seed = 0,
           jobs: Jobs = None,
           backend: Backend = "local",
@@ -257,7 +260,7 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
 
     spec = sweep.SweepSpec(universes=_specs(universe, "--universe"), learners=_learner_specs(learner, param),
                            samples=sweep.parse_range(samples), datasets=datasets, restarts=restarts, seed=seed,
-                           bootstrap=bootstrap, sortnregress=sortnregress)
+                           bootstrap=bootstrap, sortnregress=sortnregress, standardize=standardize)
     where = _run_dir(run_dir, "curve")
     rows = sweep.run(spec, where, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv)
     out.print(f"{len(rows)} fits stored in {where}")
@@ -273,6 +276,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
                                       help="L[,L...], each NAME[:k=v,...]."),
           max_samples: int = typer.Option(30, "--max-samples", help="Largest n tried."),
           datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
+          standardize: Standardize = False,
           seed: Seed = 0,
           jobs: Jobs = None,
           backend: Backend = "local",
@@ -290,8 +294,8 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
     where = _run_dir(run_dir, "scale")
     result = sweep.scale(name, key.strip(), sweep.parse_range(values, f"--param {key}"), target, where,
                          learners_=_specs(learner, "--learner"), max_samples=max_samples, universe_params=fixed,
-                         datasets=datasets, seed=seed, backend=backend, jobs=jobs, scheduler=scheduler,
-                         command=sys.argv)
+                         datasets=datasets, seed=seed, standardize=standardize, backend=backend, jobs=jobs,
+                         scheduler=scheduler, command=sys.argv)
     if as_json:
         _emit(result.to_dict(orient="records"))
         return
@@ -356,6 +360,7 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
                                                      help="Where results go (resumes)."),
                         out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder."),
                         datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
+                        standardize: Standardize = False,
                         seed: Seed = 0,
                         jobs: Jobs = None,
                         backend: Backend = "local",
@@ -365,8 +370,8 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
     """Figs 3-8: the paper's learner and metrics beside corrected metrics, modern learners and baselines."""
     from . import reproduce
 
-    where = reproduce.discovery(run_dir, datasets=datasets, seed=seed, backend=backend, jobs=jobs,
-                                scheduler=scheduler, command=sys.argv)
+    where = reproduce.discovery(run_dir, datasets=datasets, seed=seed, standardize=standardize, backend=backend,
+                                jobs=jobs, scheduler=scheduler, command=sys.argv)
     _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)",
             min_success=min_datasets)
 

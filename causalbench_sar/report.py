@@ -377,9 +377,11 @@ def sortability_table(rows: pd.DataFrame) -> pd.DataFrame:
                                       *(f"{c} datasets" for c in present)])
 
 
-def sortability_warnings(table_: pd.DataFrame) -> list[str]:
+def sortability_warnings(table_: pd.DataFrame, standardized: bool = False) -> list[str]:
     """Plain sentences for each universe whose mean sortability (``sortability_table``) exceeds
-    ``SORTABILITY_WARN``."""
+    ``SORTABILITY_WARN``. Var-sortability is of the data as sampled: when the learners saw them
+    ``standardized`` (unit variances) it could not be exploited, and the sentence says so; R^2 is
+    unchanged by scaling, so R^2-sortability applies either way."""
     out = []
     for r in table_.itertuples(index=False):
         values = r._asdict()
@@ -387,8 +389,10 @@ def sortability_warnings(table_: pd.DataFrame) -> list[str]:
         if var > SORTABILITY_WARN:
             out.append(f"{r.U}: var-sortability {fmt(var)} > {fmt(SORTABILITY_WARN)}: sorting the variables by "
                        "their variance alone recovers most of the causal order (Reisach et al. 2021). "
-                       "A learner can score well here from the data's scale rather than from learning; "
-                       "compare it with sortnregress.")
+                       + ("The learners saw standardised data (every variance 1), so they could not use it."
+                          if standardized else
+                          "A learner can score well here from the data's scale rather than from learning; "
+                          "compare it with sortnregress and rerun with --standardize."))
         if r2 > SORTABILITY_WARN:
             out.append(f"{r.U}: R^2-sortability {fmt(r2)} > {fmt(SORTABILITY_WARN)}: sorting by R^2 (each "
                        "variable regressed on all others) recovers most of the causal order, and standardising "
@@ -872,7 +876,8 @@ def _overview(found: Runs, summary: pd.DataFrame, paper: Mapping[str, Any] | Non
     rows, curves = found.rows, found.curves
     failed = int((rows["error"] != "").sum())
     grid = sorted(curves["n"].unique())
-    lines = [f"{len(rows)} fits in all ({failed} failed). Curves: {len(curves)} fits of "
+    lines = [standardization(found.manifests)[0],
+             f"{len(rows)} fits in all ({failed} failed). Curves: {len(curves)} fits of "
              f"{summary['U'].nunique()} universe(s) and {summary['L'].nunique()} learner(s), with "
              f"n = {ranges(grid, grid)} and {curves['replicate'].nunique()} dataset replicate(s) per n."
              + (f" Scale results: {len(found.scale)} rows." if len(found.scale) else ""),
@@ -1045,6 +1050,21 @@ def _baselines_section(summary: pd.DataFrame, rows: pd.DataFrame, paper: Mapping
     return "".join(parts)
 
 
+def standardization(manifests: Sequence[tuple[Path, dict[str, Any]]]) -> tuple[str, bool]:
+    """What data the learners saw, from the runs' sweep specs (``SweepSpec.standardize``; a spec
+    without it is raw): a sentence for the report's header, and whether every run standardised."""
+    flags = {path: bool(m["spec"].get("standardize", False)) for path, m in manifests if "spec" in m}
+    if flags and all(flags.values()):
+        return ("Data: standardised: every learner fitted each dataset with its columns centred and scaled to "
+                "unit variance (--standardize); the sortabilities are of the data as sampled.", True)
+    if any(flags.values()):
+        which = ", ".join(p.name for p, on in flags.items() if on)
+        return (f"Data: mixed: the runs {which} standardised each dataset (--standardize), the others gave the "
+                "learners raw (unstandardised) data.", False)
+    return ("Data: raw (unstandardised) data: every learner fitted each dataset as sampled (--standardize "
+            "gives them standardised data).", False)
+
+
 def _artefact_section(found: Runs, summary: pd.DataFrame) -> str:
     table_ = sortability_table(found.rows)
     present = [c for c in SORTABILITY if c in table_.columns]
@@ -1057,7 +1077,7 @@ def _artefact_section(found: Runs, summary: pd.DataFrame) -> str:
                 f"undefined where the truth has no edge. Above {fmt(SORTABILITY_WARN)} the numbers of any "
                 "learner there may reflect the data's scale, not learning: compare them with the sortnregress "
                 "baselines.")]
-    warnings_ = sortability_warnings(table_)
+    warnings_ = sortability_warnings(table_, standardization(found.manifests)[1])
     if warnings_:
         parts.append(paragraphs(warnings_, "note"))
     parts.append(table(table_.drop(columns=["universe", "universe_params"]).rename(columns={"U": "universe"})))

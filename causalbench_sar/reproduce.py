@@ -34,22 +34,24 @@ BASELINES: tuple[tuple[str, dict[str, Any]], ...] = (("empty", {}), ("random", {
 FIG8_TARGETS = ("paper_precision>=0.75", "paper_precision>=0.9")
 
 
-def discovery_specs(*, datasets: int = 10, seed: int = 0, max_nodes: int = 9) -> dict[str, sweep.SweepSpec]:
-    """The two sweeps of the reproduction: ``curves`` (Figs 3-7) and ``scale`` (Fig 8)."""
+def discovery_specs(*, datasets: int = 10, seed: int = 0, max_nodes: int = 9,
+                    standardize: bool = False) -> dict[str, sweep.SweepSpec]:
+    """The two sweeps of the reproduction: ``curves`` (Figs 3-7) and ``scale`` (Fig 8); with
+    ``standardize`` every learner sees standardised data (the paper fitted raw data)."""
     curves = sweep.SweepSpec(universes=[(u, {}) for u in PAPER_UNIVERSES],
                              learners=[PAPER_LEARNER, *MODERN_LEARNERS, *BASELINES],
-                             samples=list(range(1, 31)), datasets=datasets, seed=seed)
+                             samples=list(range(1, 31)), datasets=datasets, seed=seed, standardize=standardize)
     scale = sweep.scale_spec("paper-scaling", "nodes", list(range(2, max_nodes + 1)), [PAPER_LEARNER, *BASELINES],
-                             max_samples=29, datasets=datasets, seed=seed)
+                             max_samples=29, datasets=datasets, seed=seed, standardize=standardize)
     return {"curves": curves, "scale": scale}
 
 
 def discovery(run_dir: str | Path, *, datasets: int = 10, seed: int = 0, max_nodes: int = 9,
-              backend: str = "local", jobs: int | None = None, scheduler: Any = None,
+              standardize: bool = False, backend: str = "local", jobs: int | None = None, scheduler: Any = None,
               progress: bool | None = None, command: list[str] | None = None) -> Path:
     """Run (or resume) Figs 3-8 into ``run_dir`` and return it; ``report.write_report`` reads it."""
     root = Path(run_dir)
-    specs = discovery_specs(datasets=datasets, seed=seed, max_nodes=max_nodes)
+    specs = discovery_specs(datasets=datasets, seed=seed, max_nodes=max_nodes, standardize=standardize)
     root.mkdir(parents=True, exist_ok=True)
     runs.write_manifest(root, {"kind": "reproduce-discovery", "command": command, "created": runs.now(),
                                "parts": {k: v.to_dict() for k, v in specs.items()},

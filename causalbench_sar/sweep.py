@@ -88,8 +88,9 @@ class SweepSpec:
     ``universes`` and ``learners`` are ``(name, params)`` pairs; ``seed`` is the root of every
     stream; ``bootstrap`` makes restarts fit row resamples; ``sortnregress`` adds the
     sortnregress baseline's metrics to every row (columns ``sortnregress_<metric>``) as the
-    artefact check; ``batch`` caps the datasets per task (it fixes the ``fit_many`` batches, so
-    it is part of what the results are).
+    artefact check; ``standardize`` gives every learner (the sortnregress check included) each
+    dataset standardised (``standardized``) instead of as sampled; ``batch`` caps the datasets per
+    task (it fixes the ``fit_many`` batches, so it is part of what the results are).
     """
 
     universes: list[Spec]
@@ -100,6 +101,7 @@ class SweepSpec:
     seed: int = 0
     bootstrap: bool = False
     sortnregress: bool = False
+    standardize: bool = False
     batch: int = 64
 
     def __post_init__(self) -> None:
@@ -119,6 +121,9 @@ class SweepSpec:
                 raise InputError(f"--{name}: expected a positive integer, got {value!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InputError(f"--seed: expected a non-negative integer, got {self.seed!r}")
+        for name in ("bootstrap", "sortnregress", "standardize"):
+            if not isinstance(getattr(self, name), bool):
+                raise InputError(f"--{name}: expected true or false, got {getattr(self, name)!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """The spec as JSON-able data (for the manifest)."""
@@ -199,6 +204,7 @@ class Task:
     root: int
     bootstrap: bool
     sortnregress: bool
+    standardize: bool
     learners: tuple[LearnerPlan, ...]
     datasets: tuple[tuple[str, str, int, int], ...]
 
@@ -259,7 +265,8 @@ def plan(spec: SweepSpec) -> Plan:
     for n in spec.samples:
         for u, up, columns in resolved:
             groups.setdefault((n, columns), []).extend((u, up, n, rep) for rep in range(spec.datasets))
-    tasks = [Task(spec.seed, spec.bootstrap, spec.sortnregress, lplans, tuple(group[i:i + spec.batch]))
+    tasks = [Task(spec.seed, spec.bootstrap, spec.sortnregress, spec.standardize, lplans,
+                  tuple(group[i:i + spec.batch]))
              for group in groups.values() for i in range(0, len(group), spec.batch)]
     per_cell = {"seed": "set per cell (the learner_seed column)"}
     return Plan(spec, cells, tasks, notes, [json.loads(text) for _, text, _ in resolved],
@@ -282,6 +289,15 @@ def cell_data(cell: Cell, root: int, bootstrap: bool = False) -> pd.DataFrame:
         rows = data.rng(cell.bootstrap_seed(root)).integers(0, cell.n, cell.n)
         X = X.iloc[rows].reset_index(drop=True)
     return X
+
+
+def standardized(X: pd.DataFrame) -> pd.DataFrame:
+    """Each column centred and scaled to unit variance: ``(x - mean(x)) / sd(x)`` with the
+    population sd (ddof 0, as ``Learner(standardize=True)``); a constant column (one row, or a
+    binary variable that did not vary) has sd 0 and becomes all zeros."""
+    x = X.to_numpy(dtype=float)
+    sd = x.std(axis=0)
+    return pd.DataFrame((x - x.mean(axis=0)) / np.where(sd > 0, sd, 1.0), columns=X.columns)
 
 
 def _fit(name: str, params: dict[str, Any], extras: Sequence[dict[str, Any]],
@@ -352,8 +368,10 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     """Fit every cell of a task and return their result rows (a pure function of the task).
 
     Each distinct dataset (a bootstrap restart is its own) is drawn once, with its
-    sortabilities and, when asked, the sortnregress baseline; then each learner fits all of
-    its cells in one ``fit_many`` call (one call per cell when the learner is seeded per cell).
+    sortabilities (of the data as sampled) and, when asked, the sortnregress baseline; then each
+    learner fits all of its cells in one ``fit_many`` call (one call per cell when the learner is
+    seeded per cell). With ``task.standardize`` every fit, sortnregress's included, sees the
+    dataset ``standardized``.
     """
     def data_key(cell: Cell) -> tuple[Any, ...]:
         return (cell.universe, cell.universe_params, cell.n, cell.replicate,
@@ -369,6 +387,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     shared = {k: {"seed": data.seed_id(c.data_seed(task.root)), **_dataset_checks(truths[k], Xs[k]),
                   "sid_note": notes[k]}
               for k, c in by_key.items()}
+    if task.standardize:
+        Xs = {k: standardized(X) for k, X in Xs.items()}
     fits: dict[str, Any] = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NotConvergedWarning)  # recorded as converged = False

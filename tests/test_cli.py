@@ -95,3 +95,20 @@ def test_every_command_has_help():
     for args in (["--help"], ["universes", "--help"], ["universes", "list", "--help"], ["generate", "--help"]):
         res = run_cli(*args)
         assert res.returncode == 0 and "Usage" in res.stdout
+
+
+def test_curve_and_scale_standardize_is_in_the_manifest_and_the_report_header(tmp_path):
+    for flags, kind in (([], "raw (unstandardised) data"), (["--standardize"], "standardised")):
+        run_dir = tmp_path / f"curve{len(flags)}"
+        res = run_cli("curve", "-u", "paper-2var-connected", "-l", "empty", "--samples", "2", "--datasets", "1",
+                      "--jobs", "1", "--run-dir", str(run_dir), "--no-report", *flags)
+        assert res.returncode == 0, res.stderr
+        assert json.loads((run_dir / "manifest.json").read_text())["spec"]["standardize"] is bool(flags)
+        res = run_cli("report", str(run_dir), "--out", str(tmp_path / f"report{len(flags)}"))
+        assert res.returncode == 0, res.stderr
+        assert f"Data: {kind}" in (tmp_path / f"report{len(flags)}" / "index.html").read_text()
+    run_dir = tmp_path / "scale"
+    res = run_cli("scale", "--param", "nodes=2", "-l", "empty", "--max-samples", "2", "--datasets", "1",
+                  "--jobs", "1", "--run-dir", str(run_dir), "--standardize")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((run_dir / "manifest.json").read_text())["spec"]["standardize"] is True

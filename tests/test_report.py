@@ -85,10 +85,10 @@ def scale_rows() -> list[dict]:
     return rows
 
 
-def write_run(run_dir: Path, kind: str, rows: list[dict], details: dict | None = None) -> Path:
-    """Store rows in ``run_dir`` as a sweep would (manifest included)."""
+def write_run(run_dir: Path, kind: str, rows: list[dict], details: dict | None = None, **spec_fields) -> Path:
+    """Store rows in ``run_dir`` as a sweep would (manifest included; ``spec_fields`` join its spec)."""
     spec = {"universes": sorted({r["universe"] for r in rows}), "learners": sorted({r["learner"] for r in rows}),
-            "samples": sorted({r["n"] for r in rows}), "datasets": REPS, "seed": 0}
+            "samples": sorted({r["n"] for r in rows}), "datasets": REPS, "seed": 0, **spec_fields}
     store = runs.RunStore(run_dir, kind, spec, command=["causalbench", kind, "--universe", "x<y>"],
                           details=details)
     store.write(rows)
@@ -251,6 +251,22 @@ def test_sortability_is_summarised_per_universe_and_warns_above_0_9(tmp_path):
                              {"paper-2var-independent": 0.95, "paper-3var-one-parent": 0.5})
     lines = report.sortability_warnings(report.sortability_table(pd.DataFrame(calm)))
     assert len(lines) == 1 and lines[0].startswith("paper-2var-independent: R^2-sortability 0.96 > 0.9")
+
+
+def test_the_header_says_whether_the_learners_saw_raw_or_standardised_data(curve_report, tmp_path):
+    _, text = curve_report
+    first = re.search(r"<h2>Run</h2><ul><li>(.*?)</li>", text).group(1)
+    assert first.startswith("Data: raw (unstandardised) data")
+    rows = _with_sortability(curve_rows(), {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.94},
+                             {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.6})
+    run = write_run(tmp_path / "std", "curve", rows, standardize=True)
+    text = report.write_report(run, tmp_path / "out").read_text()
+    assert re.search(r"<h2>Run</h2><ul><li>(.*?)</li>", text).group(1).startswith("Data: standardised")
+    assert "The learners saw standardised data (every variance 1), so they could not use it." in text
+    write_run(tmp_path / "both" / "raw", "curve", curve_rows())
+    write_run(tmp_path / "both" / "std", "curve", curve_rows(), standardize=True)
+    mixed = report.standardization(report.collect(tmp_path / "both").manifests)
+    assert mixed[0].startswith("Data: mixed: the runs std standardised") and mixed[1] is False
 
 
 def _sortnregress_truth(rows: list[dict]) -> list[dict]:

@@ -14,6 +14,8 @@ def test_specs_follow_the_paper_settings():
     assert ("sortnregress", {}) in curves.learners  # the artefact baseline, beside the learners
     assert curves.samples == list(range(1, 31)) and curves.datasets == 10
     assert [p["nodes"] for _, p in scale.universes] == list(range(2, 10)) and scale.samples == list(range(1, 30))
+    assert not curves.standardize and not scale.standardize  # the paper fitted raw data
+    assert all(s.standardize for s in reproduce.discovery_specs(standardize=True).values())
 
 
 @pytest.mark.slow

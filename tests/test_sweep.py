@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from causalbench_sar import executor, learners, runs, stats, sweep
+from causalbench_sar import executor, learners, metrics, runs, stats, sweep, universes
 from causalbench_sar.errors import InputError
 from causalbench_sar.learners.base import FitInfo, Learner
 
@@ -463,3 +463,39 @@ def test_scale_end_to_end(tmp_path):
         hits = means[means <= 1].index
         expected = hits.min() if len(hits) else np.nan
         assert row["n"] == expected or (np.isnan(row["n"]) and np.isnan(expected))
+
+
+# -- standardised data -------------------------------------------------------------------------
+
+def test_standardized_centres_and_scales_each_column():
+    X = pd.DataFrame({"a": [1.0, 2.0, 3.0, 6.0], "b": [5.0, 5.0, 5.0, 5.0], "c": [0.0, 10.0, 0.0, 10.0]})
+    Z = sweep.standardized(X)
+    assert list(Z.columns) == ["a", "b", "c"]
+    np.testing.assert_allclose(Z.mean(), 0.0, atol=1e-12)
+    np.testing.assert_allclose(Z[["a", "c"]].std(ddof=0), 1.0)
+    assert (Z["b"] == 0).all() and Z["c"].tolist() == [-1.0, 1.0, -1.0, 1.0]  # constant: all zeros
+
+
+def test_standardize_gives_every_learner_standardised_data(tmp_path):
+    er = ("er-linear", {"nodes": 5})
+    base = dict(universes=[er], learners=[("sortnregress", {})], samples=[40], datasets=4, seed=2,
+                sortnregress=True)
+    raw = sweep.run(sweep.SweepSpec(**base), tmp_path / "raw", backend="serial", progress=False)
+    spec = sweep.SweepSpec(**base, standardize=True)
+    std = sweep.run(spec, tmp_path / "std", backend="serial", progress=False)
+    assert runs.read_manifest(tmp_path / "raw")["spec"]["standardize"] is False
+    assert runs.read_manifest(tmp_path / "std")["spec"]["standardize"] is True
+    raw, std = raw.set_index("cell"), std.set_index("cell")
+    # the same datasets, and the artefact checks are of the data as sampled
+    pd.testing.assert_series_equal(raw["var_sortability"], std["var_sortability"].loc[raw.index])
+    truth = universes.get(er[0], **er[1]).true_adjacency()
+    for cell in sweep.plan(spec).cells:
+        X = sweep.cell_data(cell, spec.seed)
+        by_hand = learners.get("sortnregress", standardize=True).fit(X).adjacency_
+        np.testing.assert_array_equal(learners.get("sortnregress").fit(sweep.standardized(X)).adjacency_, by_hand)
+        shd = metrics.evaluate(truth, by_hand)["shd"]
+        assert std.loc[cell.key, "shd"] == shd and std.loc[cell.key, "sortnregress_shd"] == shd
+    assert (raw["shd"] != std["shd"].loc[raw.index]).any()  # raw data let sortnregress sort by variance
+    assert raw["var_sortability"].mean() > 0.7
+    with pytest.raises(InputError, match="--standardize"):
+        sweep.SweepSpec(**base, standardize="yes")
