@@ -771,9 +771,27 @@ def _compare(ours: float, paper: float, lo: float = math.nan, hi: float = math.n
     return f"differs: ours is {later[0] if ours > paper else later[1]}"
 
 
+def _meets(verdict: str) -> bool:
+    """Whether a ``_compare`` verdict meets the paper's claim (agrees, or is consistent with it)."""
+    return verdict.startswith(("agrees", "consistent"))
+
+
+def _vacuous(verdict: str, empty_verdict: str, what: str) -> str:
+    """Our verdict, and when the empty graph meets the claim as well, a clause that says so: the
+    claim then does not show learning."""
+    if _meets(verdict) and _meets(empty_verdict):
+        return f"{verdict}, but the empty graph also {what} here: the claim does not show learning"
+    return verdict
+
+
+EMPTY_COLUMN = "the empty graph"
+"""The comparison table's column with the empty graph's own number and verdict for each claim."""
+
+
 def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.DataFrame,
                      paper: Mapping[str, Any], *, min_success: int | None = None) -> pd.DataFrame:
-    """Each of the paper's stated numbers beside ours, with a computed verdict.
+    """Each of the paper's stated numbers beside ours, with a computed verdict, and the empty
+    graph's number and verdict under the same rule (column ``EMPTY_COLUMN``).
 
     - first n reaching the target: from the scale results (node count = variables; verdict by
       equality, or the paper's n inside our CI) and from the curves of the paper
@@ -784,6 +802,9 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
       agreeing when the paper's value lies inside our 95% CI;
     - variability: the mean over n of the per-n standard deviation of precision, compared between
       the paper universes with 2 and 3 variables.
+
+    Where our verdict and the empty graph's both meet the claim (agree or consistent), the verdict
+    says so: a claim that the empty graph also meets does not show learning.
     """
     shd, prec, target = paper["shd_metric"], paper["precision_metric"], float(paper["target"])
     mine = summary[summary["learner"] == paper["learner"]]
@@ -791,18 +812,56 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
     pairs = paper_u[["U", "L", "universe", "universe_params", "learner"]].drop_duplicates()
     pairs = [(U, L, u, lrn, _variables(u, up)) for U, L, u, up, lrn in pairs.itertuples(index=False)]
     grid = sorted(paper_u["n"].unique())
-    out: list[tuple[str, str, str, str, str]] = []
+    empty_all = summary[summary["learner"] == "empty"]
+    out: list[tuple[str, str, str, str, str, str]] = []
 
-    def add(claim: str, where: str, stated: float | str, ours: str, verdict: str) -> None:
-        out.append((claim, where, stated if isinstance(stated, str) else f"{stated:g}", ours, verdict))
+    def add(claim: str, where: str, stated: float | str, ours: str, verdict: str,
+            empty: tuple[str, str, str] | None) -> None:
+        """One claim; ``empty`` is the empty graph's (number, verdict, what it does) or None when
+        the run has no empty graph to check."""
+        text = "not in this run" if empty is None else f"{empty[0]}: {empty[1]}"
+        if empty is not None:
+            verdict = _vacuous(verdict, empty[1], empty[2])
+        out.append((claim, where, stated if isinstance(stated, str) else f"{stated:g}", ours, verdict, text))
+
+    def empty_curve(U: str) -> pd.DataFrame:
+        part = empty_all[empty_all["U"] == U]
+        return part[part["L"] == part["L"].iloc[0]] if len(part) else part
+
+    def stable(curve: pd.DataFrame) -> float:
+        """The later of the SHD and precision curves' stable points."""
+        points = [float(sweep.stable_from(curve, m, STABLE_TOL.get(m, 0.05), min_success=min_success)["n"].iloc[0])
+                  for m in (shd, prec) if m in set(curve["metric"])]
+        return max(points) if points else math.nan
+
+    def judge_stable(n: float, n_paper: float) -> str:
+        if grid and grid[-1] > n_paper + STABLE_SLACK:
+            return _compare(n, n_paper, slack=STABLE_SLACK, later=("later", "earlier"))
+        return (f"cannot check: our samples stop at n = {fmt(grid[-1]) if grid else '–'}, before the "
+                "paper's stable point and its slack")
+
+    def value(curve: pd.DataFrame, metric: str, n: float) -> tuple[float, float, float]:
+        """The mean and 95% CI of ``metric`` at n (NaN when not sampled)."""
+        row = curve[(curve["metric"] == metric) & (curve["n"] == n)]
+        mean, lo, hi = (float(row[c].iloc[0]) if len(row) else math.nan for c in ("mean", "ci_low", "ci_high"))
+        return mean, lo, hi
 
     for d, n_paper in paper["first_n"].items():
         claim = f"first n with mean precision >= {fmt(target)}, {d} variables"
         part = scale[(scale["param"] == "nodes") & (scale["value"] == d) & (scale["learner"] == paper["learner"])]
         for r in part.itertuples(index=False):
+            base = scale[(scale["param"] == "nodes") & (scale["value"] == d) & (scale["learner"] == "empty")
+                         & (scale["universe"] == r.universe) & (scale["metric"] == r.metric)
+                         & (scale["op"] == r.op) & (scale["target"] == r.target)]
+            empty = None
+            if len(base):
+                e = base.iloc[0]
+                empty = (f"{fmt(e.n)} [{fmt(e.ci_low)}, {fmt(e.ci_high)}]",
+                         _compare(float(e.n), n_paper, float(e.ci_low), float(e.ci_high), later=("later", "earlier")),
+                         f"reaches {r.metric} {r.op} {fmt(float(r.target))} at n = {fmt(e.n)}")
             add(claim, f"scale: {r.universe} nodes={d}", n_paper,
                 f"{fmt(r.n)} [{fmt(r.ci_low)}, {fmt(r.ci_high)}] ({r.metric} {r.op} {fmt(float(r.target))})",
-                _compare(float(r.n), n_paper, float(r.ci_low), float(r.ci_high), later=("later", "earlier")))
+                _compare(float(r.n), n_paper, float(r.ci_low), float(r.ci_high), later=("later", "earlier")), empty)
         for U, L, u, lrn, _ in [p for p in pairs if p[4] == d]:
             part = paper_u[(paper_u["U"] == U) & (paper_u["L"] == L)]
             first = float(sweep.first_reaching(part, prec, target, ">=", min_success=min_success)["n"].iloc[0])
@@ -811,21 +870,28 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
             if not (fits["error"] == "").any():
                 why = fits["error"].iloc[0] if len(fits) else "not sampled"
                 ours += f"; no fit at n = {fmt(n_paper)} in our run ({why})"
-            add(claim, U, n_paper, ours, _compare(first, n_paper, later=("later", "earlier")))
+            base, empty = empty_curve(U), None
+            if len(base):
+                e_first = float(sweep.first_reaching(base, prec, target, ">=", min_success=min_success)["n"].iloc[0])
+                e_mean = _curve(base, U, base["L"].iloc[0], prec)
+                e_mean = e_mean.loc[e_mean["n"] == e_first, "mean"]
+                empty = (fmt(e_first), _compare(e_first, n_paper, later=("later", "earlier")),
+                         f"scores {prec} {fmt(float(e_mean.iloc[0]) if len(e_mean) else math.nan)} at n = "
+                         f"{fmt(e_first)}")
+            add(claim, U, n_paper, ours, _compare(first, n_paper, later=("later", "earlier")), empty)
     for d, n_paper in paper["stable_n"].items():
         for U, L, _, _, _ in [p for p in pairs if p[4] == d]:
             part = paper_u[(paper_u["U"] == U) & (paper_u["L"] == L)]
-            points = [float(sweep.stable_from(part, m, STABLE_TOL.get(m, 0.05), min_success=min_success)["n"].iloc[0])
-                      for m in (shd, prec) if m in set(part["metric"])]
-            ours_n = max(points) if points else math.nan
+            base = empty_curve(U)
+            ours_n = stable(part)
             text = fmt(ours_n) + (" (only at the largest sampled n)" if grid and ours_n == grid[-1] else "")
-            verdict = (_compare(ours_n, n_paper, slack=STABLE_SLACK, later=("later", "earlier"))
-                       if grid and grid[-1] > n_paper + STABLE_SLACK else
-                       f"cannot check: our samples stop at n = {fmt(grid[-1]) if grid else '–'}, before the "
-                       "paper's stable point and its slack")
+            empty = None
+            if len(base):
+                e_n = stable(base)
+                empty = (fmt(e_n), judge_stable(e_n, n_paper), f"is stable from n = {fmt(e_n)}")
             add(f"stable from n ({shd} within {fmt(STABLE_TOL.get(shd, 0.05))} and {prec} within "
                 f"{fmt(STABLE_TOL.get(prec, 0.05))} of their final values), {d} variables", f"{U} ({L})",
-                n_paper, text, verdict)
+                n_paper, text, judge_stable(ours_n, n_paper), empty)
             at = [n for n in grid if n >= n_paper]
             for metric, stated in ((shd, paper["stable_shd"]), (prec, paper["stable_precision"])):
                 if d not in stated:
@@ -833,29 +899,40 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
                 claim = f"{metric} at the stable point, {d} variables"
                 if not at:
                     add(claim, f"{U} ({L})", stated[d], f"not sampled (largest n is {fmt(grid[-1])})",
-                        "cannot check: n not sampled")
+                        "cannot check: n not sampled", None)
                     continue
-                row = _curve(part, U, L, metric)
-                row = row[row["n"] == at[0]]
-                mean, lo, hi = (float(row[c].iloc[0]) if len(row) else math.nan for c in ("mean", "ci_low", "ci_high"))
+                mean, lo, hi = value(part, metric, at[0])
+                empty = None
+                if len(base):
+                    e_mean, e_lo, e_hi = value(base, metric, at[0])
+                    empty = (f"{fmt(e_mean)} [{fmt(e_lo)}, {fmt(e_hi)}]", _compare(e_mean, stated[d], e_lo, e_hi),
+                             f"scores {fmt(e_mean)}")
                 add(claim, f"{U} ({L})", stated[d], f"{fmt(mean)} [{fmt(lo)}, {fmt(hi)}] at n = {fmt(at[0])}",
-                    _compare(mean, stated[d], lo, hi))
+                    _compare(mean, stated[d], lo, hi), empty)
     if paper.get("more_variable"):
         high = int(paper["more_variable"])
         other = 2 if high == 3 else 3
-        spread = {}
-        for d in (high, other):
-            us = {p[0] for p in pairs if p[4] == d}
-            part = paper_u[(paper_u["metric"] == prec) & paper_u["U"].isin(us)]
-            spread[d] = float(part["std"].mean()) if part["std"].notna().any() else math.nan
-        if any(math.isnan(v) for v in spread.values()):
-            verdict = f"cannot check: needs paper universes with {other} and {high} variables"
-        else:
-            verdict = "agrees" if spread[high] > spread[other] else "differs: ours is not higher"
+
+        def spreads(learner_rows: pd.DataFrame) -> dict[int, float]:
+            out_ = {}
+            for d in (high, other):
+                us = {p[0] for p in pairs if p[4] == d}
+                part = learner_rows[(learner_rows["metric"] == prec) & learner_rows["U"].isin(us)]
+                out_[d] = float(part["std"].mean()) if part["std"].notna().any() else math.nan
+            return out_
+
+        def judge(spread: dict[int, float]) -> str:
+            if any(math.isnan(v) for v in spread.values()):
+                return f"cannot check: needs paper universes with {other} and {high} variables"
+            return "agrees" if spread[high] > spread[other] else "differs: ours is not higher"
+
+        spread, e_spread = spreads(paper_u), spreads(empty_all)
         add(f"standard deviation of {prec} across datasets is higher with {high} variables than with {other}",
             "paper universes", f"higher with {high}",
-            f"mean std {fmt(spread[high])} ({high} variables), {fmt(spread[other])} ({other} variables)", verdict)
-    return pd.DataFrame(out, columns=["claim", "where", "paper", "ours", "verdict"])
+            f"mean std {fmt(spread[high])} ({high} variables), {fmt(spread[other])} ({other} variables)", judge(spread),
+            (f"mean std {fmt(e_spread[high])} and {fmt(e_spread[other])}", judge(e_spread), "varies that way")
+            if len(empty_all) else None)
+    return pd.DataFrame(out, columns=["claim", "where", "paper", "ours", "verdict", EMPTY_COLUMN])
 
 
 # -- sections --------------------------------------------------------------------------------
@@ -1098,15 +1175,19 @@ def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any],
         return _p(f"No row of this run matches the paper's setting (learner {paper['learner']} on the paper's "
                   "universes, or scale results over nodes).")
     verdicts = table_["verdict"]
-    agree = int(verdicts.str.startswith(("agrees", "consistent")).sum())
+    agree = int(verdicts.map(_meets).sum())
+    vacuous = int(verdicts.str.contains("the claim does not show learning", regex=False).sum())
     differ = int(verdicts.str.startswith("differs").sum())
-    lines = [f"{len(table_)} comparisons: {agree} agree with the paper, {differ} differ, "
-             f"{len(table_) - agree - differ} cannot be checked with this run."]
+    lines = [f"{len(table_)} comparisons: {agree} agree with the paper ({vacuous} of them met by the empty graph "
+             f"too, so they do not show learning), {differ} differ, {len(table_) - agree - differ} cannot be "
+             "checked with this run."]
     lines += [f"{r.claim} in {r.where}: the paper says {r.paper}, we find {r.ours}; {r.verdict}."
               for r in table_.itertuples(index=False) if r.verdict.startswith("differs")]
     criteria = (f"Criteria: sample counts agree when equal, or when the paper's value lies inside our 95% "
                 f"CI; stable points agree within {fmt(STABLE_SLACK)} samples (the paper read them "
-                "by eye); values agree when the paper's lies inside our 95% CI.")
+                "by eye); values agree when the paper's lies inside our 95% CI. The last column applies the "
+                "same rule to the empty graph (no edges, whatever the data): where it meets the claim too, "
+                "the claim does not show learning, and the verdict says so.")
     return (_p(f"Source of the paper's numbers: {paper.get('source', 'given by the caller')}") +
             paragraphs(lines) + table(table_) + _p(criteria))
 

@@ -370,6 +370,39 @@ def test_paper_verdicts_are_computed(reproduction):
         f"{u} (notears-lasso)" for u in UNIVERSES}
 
 
+def test_paper_verdicts_say_where_the_empty_graph_meets_the_claim_too(tmp_path):
+    # the empty graph's paper_precision in two variables with one true edge is (1 + 2/4) / 2 = 0.75
+    # at every n, the paper's target: it "reaches" it at n = 1, as the paper says learning does
+    empty_scale = [{**_row("paper-scaling", {"nodes": 2}, "empty", n, rep), "paper_precision": 0.75,
+                    "precision": 1.0, "shd": 1.0, "seconds": 0.0, "converged": True, "iterations": 0, "h": 0.0}
+                   for n in range(1, 9) for rep in range(REPS)]
+    root = tmp_path / "discovery"
+    write_run(root / "curves", "curve", curve_rows())
+    write_run(root / "fig8", "scale", scale_rows() + empty_scale,
+              {"scale": {"param": "nodes", "target": "paper_precision>=0.75"}})
+    runs.write_manifest(root, {"kind": "reproduce-discovery"})
+    found = report.collect(root)
+    summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
+    paper = {**report._paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 4}, "stable_precision": {2: 1.0},
+             "stable_shd": {}}
+    table = report.paper_comparison(summary, found.scale, found.curves, paper).set_index(["claim", "where"])
+    fig8 = table.loc[("first n with mean precision >= 0.75, 2 variables", "scale: paper-scaling nodes=2")]
+    assert fig8["verdict"] == ("agrees, but the empty graph also reaches paper_precision >= 0.75 at n = 1 here: "
+                               "the claim does not show learning")
+    assert fig8[report.EMPTY_COLUMN].startswith("1 [1, ") and fig8[report.EMPTY_COLUMN].endswith(": agrees")
+    # nodes = 3: the run has no empty graph there, so nothing is said of it
+    three = table.loc[("first n with mean precision >= 0.75, 3 variables", "scale: paper-scaling nodes=3")]
+    assert "empty graph" not in three["verdict"] and three[report.EMPTY_COLUMN] == "not in this run"
+    # at n = 4 notears-lasso finds the truth of the independent world: precision 1, as the empty graph
+    value = table.loc[("paper_precision at the stable point, 2 variables", "paper-2var-independent (notears-lasso)")]
+    assert value["verdict"] == ("agrees, but the empty graph also scores 1 here: the claim does not show learning")
+    # where ours differs, the empty graph's agreement changes nothing
+    first = table.loc[("first n with mean precision >= 0.75, 2 variables", "paper-2var-independent")]
+    assert first["verdict"].startswith("differs") and first[report.EMPTY_COLUMN].startswith("2: differs")
+    text = report.write_report(root, tmp_path / "out", paper=paper).read_text()
+    assert re.search(r"comparisons: \d+ agree with the paper \(2 of them met by the empty graph too", text)
+
+
 def test_paper_mode_can_be_forced_and_checked(curve_run, tmp_path):
     text = report.write_report(curve_run, tmp_path / "p", paper=True).read_text(encoding="utf-8")
     assert "Against the paper" in text
