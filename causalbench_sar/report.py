@@ -72,7 +72,7 @@ TARGET = ("precision", ">=", 0.75)
 """The samples-to-target criterion for every run (the paper's 0.75, on edge precision)."""
 
 STABLE_TOL: dict[str, float] = {"shd": 0.25, "shd_skeleton": 0.25, "precision": 0.05, "paper_precision": 0.05}
-"""How far (absolute) a mean curve may stray from its final value and still count as stable."""
+"""How far (absolute) a curve may stray from its plateau (``sweep.stable_from``) and still count as stable."""
 
 STABLE_SLACK = 2.0
 """Samples by which our stable point may differ from the paper's and still agree: the paper read
@@ -713,8 +713,9 @@ def targets_tables(summary: pd.DataFrame, targets: Sequence[tuple[str, str, floa
                    stable: Sequence[str], *, min_success: int | None = None
                    ) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]]:
     """Per (universe, learner): the first n reaching each target (``sweep.first_reaching``), and
-    the n from which each ``stable`` metric's mean curve stays within ``STABLE_TOL`` of its final
-    value (``sweep.stable_from``), as one table, plus learners x universes tables for the plots."""
+    the n from which each ``stable`` metric's curve stays within ``STABLE_TOL`` of its plateau, with
+    its 95% bracket (``sweep.stable_from``), as one table, plus learners x universes tables for the
+    plots."""
     keys = ["U", "L"]
     have = set(summary["metric"])
     table_ = summary[keys].drop_duplicates().reset_index(drop=True)
@@ -728,8 +729,9 @@ def targets_tables(summary: pd.DataFrame, targets: Sequence[tuple[str, str, floa
     for metric in [m for m in stable if m in have]:
         tol = STABLE_TOL.get(metric, 0.05)
         col = f"stable from n: {metric} (±{fmt(tol)})"
-        st = _label(sweep.stable_from(summary, metric, tol, min_success=min_success))[keys + ["n", "final"]]
-        st = st.rename(columns={"n": col, "final": f"final {metric}"})
+        st = _label(sweep.stable_from(summary, metric, tol, min_success=min_success))
+        st[f"{col}: 95% bracket"] = [f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in zip(st["ci_low"], st["ci_high"])]
+        st = st[keys + ["n", f"{col}: 95% bracket", "plateau"]].rename(columns={"n": col, "plateau": f"plateau {metric}"})
         table_ = table_.merge(st, on=keys, how="left")
         panels.append((col, table_.pivot(index="L", columns="U", values=col)))
     if panels:
@@ -797,7 +799,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
       equality, or the paper's n inside our CI) and from the curves of the paper
       universes with that many variables (``sweep.first_reaching``, equality);
     - stable point: the later of the SHD and precision curves' ``sweep.stable_from`` points,
-      agreeing within ``STABLE_SLACK`` samples;
+      agreeing within ``STABLE_SLACK`` samples, consistent when the paper's lies in its bracket;
     - SHD and precision at the stable point: our mean at the first sampled n at or after it,
       agreeing when the paper's value lies inside our 95% CI;
     - variability: the mean over n of the per-n standard deviation of precision, compared between
@@ -828,15 +830,19 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
         part = empty_all[empty_all["U"] == U]
         return part[part["L"] == part["L"].iloc[0]] if len(part) else part
 
-    def stable(curve: pd.DataFrame) -> float:
-        """The later of the SHD and precision curves' stable points."""
-        points = [float(sweep.stable_from(curve, m, STABLE_TOL.get(m, 0.05), min_success=min_success)["n"].iloc[0])
+    def stable(curve: pd.DataFrame) -> tuple[float, float, float]:
+        """The later of the SHD and precision curves' stable points, and its 95% bracket (the
+        later of the two brackets' ends: a bracket for the later point)."""
+        points = [sweep.stable_from(curve, m, STABLE_TOL.get(m, 0.05), min_success=min_success).iloc[0]
                   for m in (shd, prec) if m in set(curve["metric"])]
-        return max(points) if points else math.nan
+        if not points:
+            return math.nan, math.nan, math.nan
+        n, lo, hi = (max(float(p[c]) for p in points) for c in ("n", "ci_low", "ci_high"))
+        return n, lo, hi
 
-    def judge_stable(n: float, n_paper: float) -> str:
+    def judge_stable(point: tuple[float, float, float], n_paper: float) -> str:
         if grid and grid[-1] > n_paper + STABLE_SLACK:
-            return _compare(n, n_paper, slack=STABLE_SLACK, later=("later", "earlier"))
+            return _compare(point[0], n_paper, point[1], point[2], slack=STABLE_SLACK, later=("later", "earlier"))
         return (f"cannot check: our samples stop at n = {fmt(grid[-1]) if grid else '–'}, before the "
                 "paper's stable point and its slack")
 
@@ -883,15 +889,17 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
         for U, L, _, _, _ in [p for p in pairs if p[4] == d]:
             part = paper_u[(paper_u["U"] == U) & (paper_u["L"] == L)]
             base = empty_curve(U)
-            ours_n = stable(part)
-            text = fmt(ours_n) + (" (only at the largest sampled n)" if grid and ours_n == grid[-1] else "")
+            ours = stable(part)
+            text = (f"{fmt(ours[0])} [{fmt(ours[1])}, {fmt(ours[2])}]"
+                    + (" (only at the largest sampled n)" if grid and ours[0] == grid[-1] else ""))
             empty = None
             if len(base):
-                e_n = stable(base)
-                empty = (fmt(e_n), judge_stable(e_n, n_paper), f"is stable from n = {fmt(e_n)}")
+                e = stable(base)
+                empty = (f"{fmt(e[0])} [{fmt(e[1])}, {fmt(e[2])}]", judge_stable(e, n_paper),
+                         f"is stable from n = {fmt(e[0])}")
             add(f"stable from n ({shd} within {fmt(STABLE_TOL.get(shd, 0.05))} and {prec} within "
-                f"{fmt(STABLE_TOL.get(prec, 0.05))} of their final values), {d} variables", f"{U} ({L})",
-                n_paper, text, judge_stable(ours_n, n_paper), empty)
+                f"{fmt(STABLE_TOL.get(prec, 0.05))} of their plateaus), {d} variables", f"{U} ({L})",
+                n_paper, text, judge_stable(ours, n_paper), empty)
             at = [n for n in grid if n >= n_paper]
             for metric, stated in ((shd, paper["stable_shd"]), (prec, paper["stable_precision"])):
                 if d not in stated:
@@ -1070,9 +1078,14 @@ def _targets_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, A
     text = ("Only points whose datasets were all fitted (or at least the --min-datasets minimum) count; the "
             "last column names the points left out and why. "
             "First n: the smallest sampled n whose mean reaches the target (\"never\" when none does). "
-            "Stable from n: the smallest sampled n from which the mean curve stays within the tolerance "
-            "of its value at the largest sampled n; when that is the largest n itself, the curve had "
-            "not settled earlier.")
+            f"Stable from n: the plateau is the mean of the curve over its last {sweep.STABLE_LAST} sampled "
+            "sizes (at most half of them; not the noisy final mean alone), and the band is the plateau plus or minus the tolerance; "
+            "stable from n is the smallest sampled n from which every later mean lies inside the band (a "
+            "dash when the last means spread beyond it). Its 95% bracket comes from the per-n 95% intervals: "
+            "from the first n after which every interval meets the band (the data cannot rule out "
+            "stability) to the first n after which every interval lies inside it (stable at the intervals' "
+            "level; inf when no sampled n is, that is, the intervals are wider than the band and more "
+            "datasets are needed to tell).")
     return (_p(text) + table(wide) +
             _fig(targets_figure(panels), out_dir, "samples-to-target", "samples to target per learner and universe",
                  "Samples to target and stable points, learners by universes."))
@@ -1185,7 +1198,7 @@ def _paper_section(summary: pd.DataFrame, found: Runs, paper: Mapping[str, Any],
               for r in table_.itertuples(index=False) if r.verdict.startswith("differs")]
     criteria = (f"Criteria: sample counts agree when equal, or when the paper's value lies inside our 95% "
                 f"CI; stable points agree within {fmt(STABLE_SLACK)} samples (the paper read them "
-                "by eye); values agree when the paper's lies inside our 95% CI. The last column applies the "
+                "by eye) and are consistent when the paper's lies inside our 95% bracket; values agree when the paper's lies inside our 95% CI. The last column applies the "
                 "same rule to the empty graph (no edges, whatever the data): where it meets the claim too, "
                 "the claim does not show learning, and the verdict says so.")
     return (_p(f"Source of the paper's numbers: {paper.get('source', 'given by the caller')}") +

@@ -625,31 +625,67 @@ def first_reaching(summary: pd.DataFrame, metric: str, target: float, op: str = 
     return pd.DataFrame(out, columns=KEYS + ["metric", "op", "target", "n", "excluded"])
 
 
-def stable_from(summary: pd.DataFrame, metric: str, tol: float, *,
-                min_success: int | None = None) -> pd.DataFrame:
-    """Per (universe, learner): the n from which the mean curve stays within ``tol`` of its
-    final value.
+STABLE_LAST = 5
+"""How many of the largest sampled sizes estimate a curve's plateau in ``stable_from`` (at most
+half of the curve's sizes)."""
 
-    The rule: with the sampled sizes n_1 < ... < n_K and mean curve m(n), the final value is
-    m(n_K), and the answer is the smallest n_k such that |m(n_j) - m(n_K)| <= tol for every
-    j >= k (NaN means at n_j, and points without enough successful datasets, ``eligible``, are
-    taken as outside the band; ``excluded`` names the latter). It is n_K at worst. The paper
-    eyeballed its "stable" points (about 13.5 samples for two variables, 16 for three).
+
+def stable_from(summary: pd.DataFrame, metric: str, tol: float, *, last: int = STABLE_LAST,
+                min_success: int | None = None) -> pd.DataFrame:
+    """Per (universe, learner): the n from which the curve stays within ``tol`` of its plateau,
+    with a 95% bracket from the per-n intervals.
+
+    With the sampled sizes n_1 < ... < n_K, mean curve m(n) and 95% intervals [l(n), u(n)] (from
+    ``summarise``), the plateau is the mean of m over the last k = min(``last``, ceil(K / 2))
+    sizes (points without enough successful datasets, ``eligible``, left out), so it rests neither
+    on the noisy final mean alone nor on the curve's rising first half; the band is plateau +- tol. Three first sizes from which a condition
+    holds at every later size (points that are not eligible never meet it):
+
+    - ``n``: the mean inside the band, |m(n_j) - plateau| <= tol;
+    - ``ci_low``: the interval meets the band, l(n_j) <= plateau + tol and u(n_j) >= plateau - tol
+      (the data cannot rule out that the curve is stable from there);
+    - ``ci_high``: the interval lies inside the band, plateau - tol <= l(n_j) and
+      u(n_j) <= plateau + tol (the curve is stable from there at the intervals' level).
+
+    So ``ci_low <= n <= ci_high`` (an interval holds its mean). ``n`` and ``ci_low`` are NaN when
+    no size qualifies (the last means spread beyond the band), ``ci_high`` is inf when no sampled
+    size does (the intervals are wider than the band: more datasets are needed to tell). A point
+    with one dataset has no interval; its mean stands in for it. ``excluded`` names the points
+    left out. The paper eyeballed its "stable" points (about 13.5 samples for two variables, 16
+    for three).
     """
     if not tol >= 0:
         raise InputError(f"tol: expected a number >= 0, got {tol!r}")
+    if isinstance(last, bool) or not isinstance(last, (int, np.integer)) or last < 1:
+        raise InputError(f"last: expected a positive integer, got {last!r}")
     part = _metric_rows(summary, metric)
     out = []
     for key, group in part.groupby(KEYS, sort=True):
         group = group.sort_values("n")
-        ok = eligible(group, min_success)
-        means, ns = group["mean"].to_numpy(dtype=float), group["n"].to_numpy()
-        final = means[-1]
-        inside = (np.abs(means - final) <= tol) & ok.to_numpy()
-        outside = np.nonzero(~inside)[0]
-        first = ns[outside[-1] + 1] if len(outside) and outside[-1] + 1 < len(ns) else ns[0]
-        out.append((*key, metric, tol, final, float(first) if inside[-1] else math.nan, excluded_points(group, ok)))
-    return pd.DataFrame(out, columns=KEYS + ["metric", "tol", "final", "n", "excluded"])
+        fitted = eligible(group, min_success)
+        ok = fitted.to_numpy()
+        ns, means = group["n"].to_numpy(), group["mean"].to_numpy(dtype=float)
+        lo = np.where(np.isnan(group["ci_low"].to_numpy(dtype=float)), means, group["ci_low"].to_numpy(dtype=float))
+        hi = np.where(np.isnan(group["ci_high"].to_numpy(dtype=float)), means, group["ci_high"].to_numpy(dtype=float))
+        k = min(last, math.ceil(len(ns) / 2))
+        tail = means[-k:][ok[-k:] & ~np.isnan(means[-k:])]
+        plateau = float(tail.mean()) if len(tail) else math.nan
+        with np.errstate(invalid="ignore"):
+            conditions = (np.abs(means - plateau) <= tol,
+                          (lo <= plateau + tol) & (hi >= plateau - tol),
+                          (lo >= plateau - tol) & (hi <= plateau + tol))
+        first = [_first_of_run(ns, c & ok, never) for c, never in zip(conditions, (math.nan, math.nan, math.inf))]
+        out.append((*key, metric, tol, k, plateau, *first, excluded_points(group, fitted)))
+    return pd.DataFrame(out, columns=KEYS + ["metric", "tol", "last", "plateau", "n", "ci_low", "ci_high",
+                                             "excluded"])
+
+
+def _first_of_run(ns: np.ndarray, holds: np.ndarray, never: float) -> float:
+    """The first of ``ns`` from which ``holds`` is true at every later size, else ``never``."""
+    if not holds[-1]:
+        return never
+    failing = np.nonzero(~holds)[0]
+    return float(ns[failing[-1] + 1] if len(failing) else ns[0])
 
 
 def _metric_rows(summary: pd.DataFrame, metric: str) -> pd.DataFrame:

@@ -403,6 +403,38 @@ def test_paper_verdicts_say_where_the_empty_graph_meets_the_claim_too(tmp_path):
     assert re.search(r"comparisons: \d+ agree with the paper \(2 of them met by the empty graph too", text)
 
 
+def test_stable_point_is_bracketed_and_the_paper_comparison_uses_the_bracket(tmp_path):
+    """notears-lasso in paper-2var-connected, 10 datasets at n = 1..12: skeleton SHD 1 and
+    paper_precision 0.5 in every dataset up to n = 3, then 0 and 1 in 9 of 10 datasets (1 and 0.5
+    in the tenth). Plateau (the mean of n = 8..12): SHD 0.1, precision 0.95. From n = 4 every
+    mean lies inside its band and every interval meets it, but no interval fits inside it
+    (Wilson for 1 of 10 reaches 0.40 > 0.1 + 0.25; for 9 of 10, 0.80 < 0.95 - 0.05): stable from
+    n = 4, bracket [4, inf]."""
+    rows = []
+    for n in range(1, 13):
+        for rep in range(10):
+            good = n >= 4 and rep < 9
+            rows.append({**_row("paper-2var-connected", {}, "notears-lasso", n, rep),
+                         "shd_skeleton": 0.0 if good else 1.0, "paper_precision": 1.0 if good else 0.5,
+                         "shd": 0.0, "precision": 1.0, "seconds": 0.01, "converged": True, "iterations": 1,
+                         "h": 0.0})
+    run = write_run(tmp_path / "run", "curve", rows)
+    summary = report.summary_table(report.collect(run).curves, report.SUMMARY_METRICS)
+    st = sweep.stable_from(summary[summary["learner"] == "notears-lasso"], "shd_skeleton", 0.25).iloc[0]
+    assert (st["plateau"], st["n"], st["ci_low"], st["ci_high"]) == (pytest.approx(0.1), 4, 4, np.inf)
+    paper = {**report._paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 8}, "stable_shd": {},
+             "stable_precision": {}}
+    found = report.collect(run)
+    table = report.paper_comparison(summary, found.scale, found.curves, paper)
+    row = table[table["claim"].str.startswith("stable from n")].iloc[0]
+    # 4 is more than 2 samples from the paper's 8, but 8 lies inside our bracket [4, inf]
+    assert row["ours"] == "4 [4, inf]" and row["verdict"] == "consistent: the paper's value lies inside our 95% CI"
+    assert "of their plateaus" in row["claim"]
+    text = report.write_report(run, tmp_path / "out").read_text()
+    assert "plateau is the mean of the curve over its last 5 sampled sizes" in text
+    assert report.esc("stable from n: shd (±0.25): 95% bracket") in text
+
+
 def test_paper_mode_can_be_forced_and_checked(curve_run, tmp_path):
     text = report.write_report(curve_run, tmp_path / "p", paper=True).read_text(encoding="utf-8")
     assert "Against the paper" in text

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from typing import ClassVar
 
@@ -356,9 +357,16 @@ def test_first_reaching_and_stable_from():
     assert sweep.first_reaching(summary, "precision", 0.75)["n"].item() == 3
     assert sweep.first_reaching(summary, "precision", 0.99)["n"].isna().item()
     assert sweep.first_reaching(summary, "precision", 0.3, op="<=")["n"].item() == 1
+    stable = sweep.stable_from(summary, "precision", 0.05, last=3)
+    assert stable["n"].item() == 6 and stable["plateau"].item() == pytest.approx(0.91)  # mean of n = 6..8
+    # by default the plateau is the mean of the last 4 (half the curve), 0.8575 with the dip at
+    # n = 5, and 0.91 at n = 8 lies outside 0.8575 +- 0.05: not stable at this tolerance
     stable = sweep.stable_from(summary, "precision", 0.05)
-    assert stable["n"].item() == 6 and stable["final"].item() == pytest.approx(0.91)
+    assert stable["last"].item() == 4 and stable["plateau"].item() == pytest.approx(0.8575)
+    assert stable["n"].isna().item()
     assert sweep.stable_from(summary, "precision", 1.0)["n"].item() == 1
+    with pytest.raises(InputError, match="last"):
+        sweep.stable_from(summary, "precision", 0.05, last=0)
     with pytest.raises(InputError, match="not in the summary"):
         sweep.first_reaching(summary, "nope", 1)
 
@@ -381,8 +389,8 @@ def test_points_with_failed_fits_do_not_reach_targets_or_make_stable_points():
     assert first["n"].item() == 3 and first["excluded"].item() == "n = 2 (1 of 3 datasets fitted)"
     assert sweep.first_reaching(summary, "precision", 0.75, min_success=1)["n"].item() == 2
     assert sweep.first_reaching(summary, "precision", 0.9)["n"].isna().item()
-    # n = 2 lies inside the band around the final 0.8 (tol 0.25) but is left out, so the curve
-    # is stable from n = 3, not from n = 2
+    # n = 2 lies inside the band around the plateau 0.8 (the mean of n = 3, 4; tol 0.25) but is
+    # left out, so the curve is stable from n = 3, not from n = 2
     assert sweep.stable_from(summary, "precision", 0.25)["n"].item() == 3
     assert sweep.stable_from(summary, "precision", 0.25, min_success=1)["n"].item() == 2
     with pytest.raises(InputError, match="--min-datasets"):
@@ -499,3 +507,27 @@ def test_standardize_gives_every_learner_standardised_data(tmp_path):
     assert raw["var_sortability"].mean() > 0.7
     with pytest.raises(InputError, match="--standardize"):
         sweep.SweepSpec(**base, standardize="yes")
+
+
+def test_stable_from_rests_on_a_plateau_and_brackets_its_answer():
+    """Ten 0/1 datasets per n, so every interval is Wilson's: 0 of 10 at n = 1 ([0, 0.28]), 3 at
+    n = 2 ([0.11, 0.60]), 6 at n = 3 ([0.31, 0.83]) and 9 from n = 4 to 8 ([0.60, 0.98])."""
+    ones = {1: 0, 2: 3, 3: 6, 4: 9, 5: 9, 6: 9, 7: 9, 8: 9}
+    summary = sweep.summarise(synthetic({n: [1.0] * k + [0.0] * (10 - k) for n, k in ones.items()}))
+    wilson = {k: stats.proportion_interval(k, 10)[1:] for k in (0, 3, 6, 9)}
+    assert wilson[9][0] == pytest.approx(0.596, abs=1e-3) and wilson[3][1] == pytest.approx(0.603, abs=1e-3)
+    # plateau: the mean over n = 5..8 (k = 4), 0.9; band 0.9 +- 0.25 = [0.65, 1.15]
+    st = sweep.stable_from(summary, "precision", 0.25).iloc[0]
+    assert st["plateau"] == pytest.approx(0.9)
+    assert st["n"] == 4  # 0.6 at n = 3 lies outside the band
+    assert st["ci_low"] == 3  # n = 3's interval reaches 0.83 >= 0.65; n = 2's stops at 0.60
+    assert st["ci_high"] == math.inf  # 0.60 < 0.65: ten datasets cannot show the curve inside the band
+    # a wider band [0.55, 1.25]: n = 3's mean is inside; n = 2's interval meets it; from n = 4 every
+    # interval lies inside it
+    st = sweep.stable_from(summary, "precision", 0.35).iloc[0]
+    assert (st["ci_low"], st["n"], st["ci_high"]) == (2, 3, 4)
+    # a noisy last point (6 of 10 at n = 8): anchored on the final mean 0.6, a band of 0.25 would
+    # leave only n = 8; the plateau (0.9 * 3 + 0.6) / 4 = 0.825 keeps n = 4..8 and n = 3 inside it
+    noisy = sweep.summarise(synthetic({n: [1.0] * k + [0.0] * (10 - k) for n, k in {**ones, 8: 6}.items()}))
+    st = sweep.stable_from(noisy, "precision", 0.25).iloc[0]
+    assert st["plateau"] == pytest.approx(0.825) and st["n"] == 3
