@@ -42,10 +42,10 @@ BASELINES: dict[str, str] = {
     "empty": "the empty graph",
     "random": "a random DAG (edge probability fixed at its density, 0.5 by default, whatever the truth)",
     "random-true-density": "a random DAG with the truth's edge density (a baseline that knows the true edge count)",
-    "sortnregress": ("sortnregress (orders the variables by marginal variance, then regresses each on its "
-                     "predecessors: a baseline that exploits var-sortability, Reisach et al. 2021)"),
-    "r2-sortnregress": ("r2-sortnregress (orders the variables by their R^2 given all others, then regresses: a "
-                        "baseline that exploits R^2-sortability, Reisach et al. 2023)"),
+    "sortnregress": ("the sort-and-regress baseline (orders the variables by marginal variance, then regresses "
+                     "each on its predecessors; it exploits var-sortability, Reisach et al. 2021)"),
+    "r2-sortnregress": ("the R^2 sort-and-regress baseline (orders the variables by their R^2 given all others, "
+                        "then regresses; it exploits R^2-sortability, Reisach et al. 2023)"),
 }
 """Learners that are baselines, and how the report names them in sentences."""
 
@@ -932,7 +932,8 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
         def judge(spread: dict[int, float]) -> str:
             if any(math.isnan(v) for v in spread.values()):
                 return f"cannot check: needs paper universes with {other} and {high} variables"
-            return "agrees" if spread[high] > spread[other] else "differs: ours is not higher"
+            # rounding leaves a std of about 1e-16 where every dataset scores the same
+            return "agrees" if spread[high] > spread[other] + 1e-12 else "differs: ours is not higher"
 
         spread, e_spread = spreads(paper_u), spreads(empty_all)
         add(f"standard deviation of {prec} across datasets is higher with {high} variables than with {other}",

@@ -401,6 +401,18 @@ def test_paper_verdicts_say_where_the_empty_graph_meets_the_claim_too(tmp_path):
     assert first["verdict"].startswith("differs") and first[report.EMPTY_COLUMN].startswith("2: differs")
     text = report.write_report(root, tmp_path / "out", paper=paper).read_text()
     assert re.search(r"comparisons: \d+ agree with the paper \(2 of them met by the empty graph too", text)
+    # ten datasets that all score (1 + 2/9) / 2 have a std of 1.2e-16 by rounding, not 0: that is
+    # no variability, so the empty graph does not meet "more variable with 3 variables"
+    ten = [{**r, "replicate": rep, "cell": r["cell"].replace("replicate=0", f"replicate={rep}")}
+           for r in curve_rows() if r["replicate"] == 0 for rep in range(10)]
+    found = report.collect(write_run(tmp_path / "ten", "curve", ten))
+    summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
+    empty3 = summary[(summary["L"] == "empty") & (summary["metric"] == "paper_precision")
+                     & (summary["U"] == "paper-3var-one-parent") & (summary["n"] > 1)]
+    assert (empty3["std"] > 0).all()  # the rounding the rule must not take for variability
+    spread = report.paper_comparison(summary, found.scale, found.curves, paper)
+    spread = spread[spread["claim"].str.startswith("standard deviation")].iloc[0]
+    assert spread[report.EMPTY_COLUMN].endswith("differs: ours is not higher")
 
 
 def test_stable_point_is_bracketed_and_the_paper_comparison_uses_the_bracket(tmp_path):
