@@ -1083,8 +1083,8 @@ def _targets_section(summary: pd.DataFrame, out_dir: Path, paper: Mapping[str, A
             "sizes (at most half of them; not the noisy final mean alone), and the band is the plateau plus or minus the tolerance; "
             "stable from n is the smallest sampled n from which every later mean lies inside the band (a "
             "dash when the last means spread beyond it). Its 95% bracket comes from the per-n 95% intervals: "
-            "from the first n after which every interval meets the band (the data cannot rule out "
-            "stability) to the first n after which every interval lies inside it (stable at the intervals' "
+            "from the first n from which every later interval meets the band (the data cannot rule out "
+            "stability) to the first n from which every later interval lies inside it (stable at the intervals' "
             "level; inf when no sampled n is, that is, the intervals are wider than the band and more "
             "datasets are needed to tell).")
     return (_p(text) + table(wide) +
