@@ -144,3 +144,15 @@ def test_spearman_interval():
     rho, lo, hi = stats.spearman(x, -x + np.random.default_rng(0).normal(0, 3, 20))
     assert rho < -0.7 and lo < rho < hi < 0
     assert np.isnan(stats.spearman([1, 1, 1], [1, 2, 3])[0])
+
+
+def test_belief_error_is_zero_for_the_oracle_and_one_half_for_no_knowledge(oracle_run, tmp_path):
+    assert ablation.belief_error(oracle_run) == 0.0
+    learned = tmp_path / "learned"
+    train.train("paper-3var-two-parents", scenario="sar-camera", agent="learned", learner="empty",
+                discovery_samples=1, timesteps=0, run_dir=learned, **SMALL)
+    # the empty graph on one row: one configuration, belief (1 + m) / 3, against a 0/1 truth
+    m = ablation.load_run(learned, model=False)[2].moved[0]
+    pool = build_pool("paper-3var-two-parents", 8192, 0)
+    p = (1 + m) / 3
+    assert ablation.belief_error(learned) == pytest.approx(np.abs(p - pool.movable).mean(), rel=1e-6)

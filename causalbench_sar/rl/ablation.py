@@ -48,9 +48,9 @@ BELIEFS: dict[str, Callable[[ObjectPool, np.ndarray], np.ndarray]] = {
 """Belief replacements by name: (pool, the run's per-row belief) -> the per-row belief shown."""
 
 
-def load_run(run_dir: str | Path) -> tuple[train_.RLSpec, Any, Any]:
-    """The spec, trained model and training belief of an RL run directory (one-line InputError
-    when it is not one, or holds no model yet)."""
+def load_run(run_dir: str | Path, model: bool = True) -> tuple[train_.RLSpec, Any, Any]:
+    """The spec, trained model (None without ``model``) and training belief of an RL run
+    directory (one-line InputError when it is not one, or holds no model yet)."""
     run_dir = Path(run_dir)
     if not (run_dir / runs.MANIFEST).exists():
         raise InputError(f"{run_dir}: not a run directory (no {runs.MANIFEST})")
@@ -58,15 +58,27 @@ def load_run(run_dir: str | Path) -> tuple[train_.RLSpec, Any, Any]:
     if manifest.get("kind") != train_.KIND:
         raise InputError(f"{run_dir}: not an RL run (kind {manifest.get('kind')!r}); give one of a "
                          "collection's runs/<name> folders")
-    if not (run_dir / train_.MODEL).exists():
+    if model and not (run_dir / train_.MODEL).exists():
         raise InputError(f"{run_dir}: no trained model ({train_.MODEL}) yet")
     spec = train_.RLSpec.from_dict(manifest["spec"])
     belief, _ = train_.build_belief(spec)
     mind = restored_mind(run_dir, spec)
     if mind is not None:
         belief = mind.belief_
-    model = train_.A2C.load(run_dir / train_.MODEL, device="cpu")
-    return spec, model, belief
+    policy = train_.A2C.load(run_dir / train_.MODEL, device="cpu") if model else None
+    return spec, policy, belief
+
+
+def belief_error(run_dir: str | Path) -> float:
+    """The mean absolute error of a run's trained-with belief over the objects of its world:
+    ``mean_i |p(row_i) - P_true(movable | row_i)|`` over the env's pool rows (objects drawn as
+    the episodes draw them). 0 for the oracle, NaN for an agent without a belief channel."""
+    spec, _, belief = load_run(run_dir, model=False)
+    if spec.observation_mode != "full":
+        return float("nan")
+    pool = SARBatch(1, **spec.env_options()).pool
+    truth = pool_belief(pool, mind_.oracle_belief(spec.universe)).astype(np.float64)
+    return float(np.abs(pool_belief(pool, belief).astype(np.float64) - truth).mean())
 
 
 def restored_mind(run_dir: str | Path, spec: train_.RLSpec) -> mind_.DigitalMind | None:

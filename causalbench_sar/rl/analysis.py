@@ -122,11 +122,12 @@ def no_signal(rows: pd.DataFrame, episodes: int, level: float = 0.95) -> pd.Data
 
 
 def trends(rows: pd.DataFrame) -> pd.DataFrame:
-    """Spearman's rho of the learned runs' outcomes against their graph's SHD and against the
-    discovery sample size n, with 95% bootstrap intervals over runs."""
+    """Spearman's rho of the learned runs' outcomes against their graph's SHD, their belief's
+    error (when the rows have it) and the discovery sample size n, with 95% bootstrap intervals
+    over runs."""
     learned = censored(rows[rows["agent"] == "learned"])
     out = []
-    for x, xl in (("shd", "SHD of the learned graph"), ("n", "discovery samples n")):
+    for x, xl in (("shd", "SHD of the learned graph"), ("belief_error", "belief error"), ("n", "discovery samples n")):
         for y, yl, _ in VALUE_OUTCOMES:
             if y in (T_TARGET, "mgr_auc", "final_mii") and x in learned and y in learned:
                 rho = stats.spearman(learned[x].astype(float), learned[y].astype(float))

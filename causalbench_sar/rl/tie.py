@@ -107,6 +107,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     row: dict[str, Any] = {"cell": task.key, **task.labels, "run": Path(task.run_dir).name,
                            **{k: result.summary[k] for k in SUMMARY_COLUMNS}}
     if task.ablate:
+        row["belief_error"] = ablation.belief_error(task.run_dir)
         spec = train_.RLSpec.from_dict(runs.read_manifest(task.run_dir)["spec"])
         for belief in ablation.BELIEFS:
             scores = ablation.evaluate_run(task.run_dir, belief, episodes=spec.eval_episodes)
@@ -392,13 +393,39 @@ def _bounds(ax: Any, rows: pd.DataFrame, metric: str) -> None:
                 ax.axhspan(lo, hi, color=colour, alpha=0.12, lw=0)
 
 
-def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str) -> Figure:
+def trend_section(rows: pd.DataFrame) -> str:
+    """The Spearman table, and a plain sentence when no interval excludes 0."""
+    trends = analysis.trends(rows)
+    body = report.table(trends.drop(columns=["rho", "low", "high"], errors="ignore"))
+    if len(trends) and not ((trends["low"] > 0) | (trends["high"] < 0)).any():
+        body = report.paragraphs(["No trend is resolved at this budget: every interval includes 0. The learned runs' "
+                                  "outcomes lie within the seed-to-seed spread of single runs, which is as wide as "
+                                  "the whole oracle-to-none gap; more seeds per n narrow it (see the README)."],
+                                 cls="note") + body
+    return body
+
+
+def with_belief_error(rows: pd.DataFrame, root: Path) -> pd.DataFrame:
+    """The rows with ``belief_error`` (``ablation.belief_error``) filled in from the run folders
+    where a collection stored before it existed lacks it."""
+    have = rows["belief_error"] if "belief_error" in rows else pd.Series(np.nan, index=rows.index)
+    fill = [ablation.belief_error(root / "runs" / r) if pd.isna(v) and a != "none" and (root / "runs" / r).exists()
+            else v for r, a, v in zip(rows["run"], rows["agent"], have)]
+    return rows.assign(belief_error=pd.to_numeric(pd.Series(fill, index=rows.index), errors="coerce"))
+
+
+def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str, binned: bool = False) -> Figure:
     """Timesteps to MGR >= 0.9, MGR AUC and final MII of the learned runs against ``x`` (SHD or
     n): each run a dot, the mean per ``x`` with its 95% t interval over runs; the oracle and
     none agents as dashed lines with their 95% bands. Online runs (no fixed n) show on the SHD
     axis only if they carry one."""
     data = analysis.censored(rows)
     learned = data[data["agent"] == "learned"].dropna(subset=[x])
+    if binned and len(learned):
+        edges = np.unique(np.quantile(learned[x], np.linspace(0, 1, 5)))
+        centre = (edges[1:] + edges[:-1]) / 2 if len(edges) > 1 else edges
+        at = np.clip(np.searchsorted(edges, learned[x], side="right") - 1, 0, len(centre) - 1)
+        learned = learned.assign(**{x: centre[at]})
     with sns.axes_style(report.STYLE):
         fig = Figure(figsize=(4.6 * len(OUTCOMES), 3.6))
         axes = fig.subplots(1, len(OUTCOMES), squeeze=False)[0]
@@ -545,6 +572,8 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     if kind not in ("tie", "reproduce-rl"):
         raise InputError(f"{run_dir}: not a tie or reproduce-rl collection (kind {kind!r})")
     rows = load_rows(root)
+    if kind == "tie":
+        rows = with_belief_error(rows, root)
     out.mkdir(parents=True, exist_ok=True)
     curves = _curves(rows, root)
     if len(curves):
@@ -558,13 +587,19 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
                  "RL outcomes against SHD", "Each dot is one learned-agent run; error bars the 95% t interval over "
                  "the runs with that SHD. Dashed: oracle and none agents (bands their 95% intervals over seeds). "
                  "Runs that never reached MGR 0.9 count as their training budget."),
+            _fig(outcome_figure(rows, "belief_error", "belief error (mean |p - truth| over objects)",
+                                binned=True), out, "outcome-vs-belief-error", "RL outcomes against the belief's error",
+                 "The belief each learned run was trained with, against the truth: its mean absolute error over "
+                 "the world's objects (0 for the oracle; 0.5 everywhere scores 0.5 in a deterministic world). "
+                 "Runs are grouped in four bins of the error (quartiles); error bars the 95% t interval per bin."),
             _fig(outcome_figure(rows, "n", "discovery samples n"), out, "outcome-vs-n",
                  "RL outcomes against discovery samples", "Mean over seeds with 95% t intervals; dashed lines and "
                  "bands as above."),
             report.paragraphs(["Trend: Spearman's rho over the learned runs, with a 95% bootstrap interval over "
-                               "runs. A negative rho of SHD with timesteps to 0.9 (or a positive one with n and "
-                               "AUC) means better graphs learn faster."]),
-            report.table(analysis.trends(rows).drop(columns=["rho", "low", "high"], errors="ignore")),
+                               "runs. Better discovery learning faster shows as a positive rho of SHD or belief "
+                               "error with timesteps to 0.9 (negative with AUC), and a negative rho of n with "
+                               "timesteps to 0.9 (positive with AUC)."]),
+            trend_section(rows),
             report.table(_tie_scores(rows))])))
         sections.append((f"Tables I–III layout ({spec['universe']}, {spec['objects']} objects)",
                          report.table(layout_table(rows))))
