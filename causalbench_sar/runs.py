@@ -20,7 +20,7 @@ import platform
 import sqlite3
 import subprocess
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -133,11 +133,13 @@ class RunStore:
 
     def __init__(self, run_dir: str | Path, kind: str, spec: Mapping[str, Any], *,
                  command: list[str] | None = None, notes: Iterable[str] = (),
-                 details: Mapping[str, Any] | None = None, expected_cells: int | None = None) -> None:
+                 details: Mapping[str, Any] | None = None, expected_cells: int | None = None,
+                 extendable: Sequence[str] = ()) -> None:
         """Open (or create) ``run_dir`` for a sweep of ``spec`` (a JSON-able dict).
 
         If the directory already holds a run with another kind or spec, that is an InputError
-        naming the first difference, and nothing is touched. ``details`` (such as resolved
+        naming the first difference, and nothing is touched; spec keys in ``extendable`` (such
+        as a collection's seed count) may change, and the stored spec takes the new value. ``details`` (such as resolved
         universe parameters) and ``notes`` go into the manifest; ``command`` defaults to sys.argv.
         """
         self.dir = Path(run_dir)
@@ -153,20 +155,25 @@ class RunStore:
             self._lock.close()
             raise InputError(f"--run-dir {self.dir}: in use by another running sweep") from None
         try:
-            self._open(kind, spec, command, started, notes, details, expected_cells)
+            self._open(kind, spec, command, started, notes, details, expected_cells, tuple(extendable))
         except BaseException:
             self._lock.close()
             raise
 
     def _open(self, kind: str, spec: dict[str, Any], command: list[str], started: str,
-              notes: Iterable[str], details: Mapping[str, Any] | None, expected_cells: int | None) -> None:
+              notes: Iterable[str], details: Mapping[str, Any] | None, expected_cells: int | None,
+              extendable: tuple[str, ...]) -> None:
         if (self.dir / MANIFEST).exists():
             manifest = read_manifest(self.dir)
-            old = {"kind": manifest.get("kind"), "spec": manifest.get("spec")}
-            if old != {"kind": kind, "spec": spec}:
+
+            def identity(k: Any, sp: Any) -> dict[str, Any]:
+                return {"kind": k, "spec": {a: b for a, b in (sp or {}).items() if a not in extendable}}
+
+            old, new = identity(manifest.get("kind"), manifest.get("spec")), identity(kind, spec)
+            if old != new:
                 raise InputError(f"--run-dir {self.dir}: holds a different run "
-                                 f"({_first_difference(old, {'kind': kind, 'spec': spec})}); "
-                                 "use another --run-dir")
+                                 f"({_first_difference(old, new)}); use another --run-dir")
+            manifest["spec"] = spec
         else:
             manifest = {"kind": kind, "spec": spec, "created": started, "command": command,
                         "seed": spec.get("seed"), "versions": package_versions(), "git": git_commit(),

@@ -241,3 +241,15 @@ def test_reproduce_rl_budgets_pick_their_backend(tmp_path, monkeypatch, budget, 
     tie.reproduce_rl(tmp_path / "r", budget=budget, tables=["I", "II"], progress=False, report=False)
     assert seen["backend"] == backend and seen["scenario"] == {"paper"}
     assert seen["timesteps"] == {tie.BUDGETS[budget]["timesteps"]["I"]}
+
+
+def test_more_seeds_extend_a_collection(tmp_path):
+    kwargs = dict(run_dir=tmp_path / "t", samples=[], objects=4, timesteps=0, backend="serial", progress=False,
+                  report=False, options={"max_steps": 20, "envs": 2, "eval_episodes": 2})
+    first = tie.tie("paper-2var-connected", **kwargs, seeds=1)
+    more = tie.tie("paper-2var-connected", **kwargs, seeds=2)
+    assert sorted(first["cell"]) == ["none-s0", "oracle-s0"]
+    assert sorted(more["cell"]) == ["none-s0", "none-s1", "oracle-s0", "oracle-s1"]
+    assert runs.read_manifest(tmp_path / "t")["history"][-1]["runs_run"] == 2
+    with pytest.raises(InputError, match="different run"):
+        tie.tie("paper-2var-connected", **{**kwargs, "objects": 5}, seeds=2)

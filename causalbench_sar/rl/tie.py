@@ -161,8 +161,10 @@ def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], task
                    progress: bool | None = None, command: list[str] | None = None,
                    notes: Sequence[str] = ()) -> pd.DataFrame:
     """Run the tasks not yet stored through the executor, committing each summary row as it
-    arrives; return every stored row (``runs.load``)."""
-    store = runs.RunStore(run_dir, kind, spec, command=command, notes=notes, expected_cells=len(tasks))
+    arrives; return every stored row (``runs.load``). The spec's ``seeds`` may grow between
+    invocations: more seeds add runs, stored ones are kept."""
+    store = runs.RunStore(run_dir, kind, spec, command=command, notes=notes, expected_cells=len(tasks),
+                          extendable=("seeds",))
     try:
         done = store.done()
         todo = [t for t in tasks if t.key not in done]
