@@ -20,6 +20,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import special
 from scipy import stats as sps
 
 
@@ -37,7 +38,7 @@ def t_interval(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tup
     mean = float(x.mean())
     if len(x) < 2:
         return mean, math.nan, math.nan
-    half = float(sps.t.ppf((1 + level) / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    half = float(special.stdtrit(len(x) - 1, (1 + level) / 2) * x.std(ddof=1) / math.sqrt(len(x)))
     return mean, mean - half, mean + half
 
 
@@ -75,7 +76,7 @@ def proportion_interval(successes: int, n: int, level: float = 0.95) -> tuple[fl
     """(share, low, high): Wilson's score interval for ``successes`` of ``n`` trials."""
     if n <= 0:
         return math.nan, math.nan, math.nan
-    p, z = successes / n, float(sps.norm.ppf((1 + level) / 2))
+    p, z = successes / n, float(special.ndtri((1 + level) / 2))
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
     return p, centre - half, centre + half
@@ -106,11 +107,11 @@ def bca_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *, n
     idx = np.random.default_rng([seed, m]).integers(0, m, (n_boot, m))
     boot = x[idx].mean(axis=1)
     share = (np.sum(boot < mean) + 0.5 * np.sum(boot == mean)) / n_boot
-    z0 = float(sps.norm.ppf(min(max(share, 0.5 / n_boot), 1 - 0.5 / n_boot)))
+    z0 = float(special.ndtri(min(max(share, 0.5 / n_boot), 1 - 0.5 / n_boot)))
     u = mean - (x.sum() - x) / (m - 1)  # jackknife: the mean minus each leave-one-out mean
     a = float((u ** 3).sum() / (6 * (u ** 2).sum() ** 1.5))
-    z = sps.norm.ppf([(1 - level) / 2, (1 + level) / 2])
-    probs = sps.norm.cdf(z0 + (z0 + z) / (1 - a * (z0 + z)))
+    z = special.ndtri(np.array([(1 - level) / 2, (1 + level) / 2]))
+    probs = special.ndtr(z0 + (z0 + z) / (1 - a * (z0 + z)))
     low, high = np.quantile(boot, probs)
     return mean, float(low), float(high)
 
