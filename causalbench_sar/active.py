@@ -1,0 +1,390 @@
+"""Active discovery: the digital mind chooses which object the robot pushes next.
+
+The world. The camera shows a pool of M objects, each an independent draw of a universe's observed
+variables; the target (movability) of an object shows only once it is pushed. Each step a strategy
+(``STRATEGIES``) picks one object, the robot pushes it and sees the target, and the pushed object is
+replaced by a fresh draw, which the camera sees. The objects of dataset k are one seeded stream,
+``cell_seed(root, "active-objects", universe, params, k, block)`` in blocks of ``BLOCK`` draws, shared
+by every strategy (common random numbers: strategies are compared paired by dataset) and independent
+of the pool size and the number of pushes.
+
+The exact posterior over graphs (``Posterior``, d <= 4 observed variables, discrete). The hypotheses
+are every DAG over the observed variables in which the target has no children (what the camera saw
+before a push cannot be caused by its outcome), with a uniform prior: 12 graphs for d = 3, 200 for d = 4.
+The data are the features of every object seen (M + t rows) and the target of the t pushed ones. The
+choice of object depends only on features already seen, so the unseen targets are missing at random
+and the likelihood ignores the choice; for a DAG whose target is a sink, summing the missing targets
+out leaves a product of BDeu family scores (Heckerman, Geiger and Chickering 1995), each feature's
+family over every object seen and the target's family over the pushed objects:
+
+    log p(D | G) = sum_v sum_j [lnG(a_j) - lnG(a_j + N_vj) + sum_k (lnG(a_jk + N_vjk) - lnG(a_jk))],
+    a_j = ess / q_v,   a_jk = ess / (q_v r_v),
+
+with q_v the configurations of v's parents in G, r_v the levels of v and ``ess`` the equivalent sample
+size. ``tests/test_active.py`` checks this against brute force: the chain rule of the Dirichlet
+predictive summed over every completion of the missing targets.
+
+After each push the learned graph is the posterior's MAP graph (ties: the one with fewest edges) and
+two beliefs P(movable | configuration) are scored against the truth (mean |p - truth| over every
+configuration of the features, each counted once): ``belief_error``, the digital mind's rule
+(``rl.mind.MovabilityBelief``: Beta(1, 1) means over the configurations of the MAP graph's parents of
+the target), and ``belief_error_bayes``, the posterior predictive (the BDeu predictive averaged over
+graphs by their posterior).
+
+Not done: d > 4 (the exact enumeration; an approximation over a bootstrap ensemble of a bank learner is
+not built), continuous features, and a target with children in the true graph (all are InputErrors).
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.special import gammaln
+
+from . import data, executor, metrics, runs, stats, universes
+from .errors import InputError
+
+BLOCK = 64
+MAX_NODES = 4
+TIE = 1e-9  # log-posterior and score differences below this are ties
+
+
+def hypotheses(d: int, target: int) -> np.ndarray:
+    """Every DAG over ``d`` nodes in which ``target`` has no children, as a (G, d, d) 0/1 array
+    (rows causes), ordered by edge count, then by the bits of the matrix (the empty graph first)."""
+    free = [(i, j) for i in range(d) for j in range(d) if i != j and i != target]
+    out = []
+    for bits in itertools.product((0, 1), repeat=len(free)):
+        adj = np.zeros((d, d), np.int8)
+        for (i, j), b in zip(free, bits):
+            adj[i, j] = b
+        if metrics.is_dag(adj):
+            out.append(adj)
+    return np.array(sorted(out, key=lambda a: (int(a.sum()), tuple(-a.ravel()))))
+
+
+def bdeu(counts: np.ndarray, ess: float) -> float:
+    """The BDeu log marginal likelihood of one family from its (q, r) counts N_jk (parent
+    configuration j, child level k): sum_j [lnG(a_j) - lnG(a_j + N_j) + sum_k (lnG(a_jk + N_jk) -
+    lnG(a_jk))] with a_j = ess / q and a_jk = ess / (q r)."""
+    q, r = counts.shape
+    a_j, a_jk = ess / q, ess / (q * r)
+    return float((gammaln(a_j) - gammaln(a_j + counts.sum(axis=1))).sum()
+                 + (gammaln(a_jk + counts) - gammaln(a_jk)).sum())
+
+
+def entropy(p: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Shannon entropy in nats, -sum p log p, along ``axis`` (0 log 0 = 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return -np.where(p > 0, p * np.log(p), 0.0).sum(axis=axis)
+
+
+class Posterior:
+    """The exact posterior over target-sink DAGs from sufficient statistics: per configuration of
+    the features, the objects seen, pushed and moved."""
+
+    def __init__(self, levels: Sequence[int], target: int, ess: float = 1.0) -> None:
+        """``levels`` of every observed variable (graph node order), ``target`` its index (binary)."""
+        d = len(levels)
+        if d > MAX_NODES:
+            raise InputError(f"active: the exact posterior enumerates DAGs for at most {MAX_NODES} observed "
+                             f"variables, got {d}")
+        if levels[target] != 2:
+            raise InputError("active: the target must be binary")
+        if not ess > 0:
+            raise InputError(f"--ess: expected a number > 0, got {ess!r}")
+        self.d, self.target, self.ess = d, target, float(ess)
+        self.features = [i for i in range(d) if i != target]
+        self.flevels = np.array([levels[i] for i in self.features])
+        self.configs = np.array(list(itertools.product(*(range(k) for k in self.flevels))), dtype=np.int64)
+        self.graphs = hypotheses(d, target)
+        masks = (self.graphs.astype(np.int64) << np.arange(d)[None, :, None]).sum(axis=1)  # (G, d) parent bits
+        self.families = sorted({(v, int(m)) for row in masks for v, m in enumerate(row)})
+        index = {f: i for i, f in enumerate(self.families)}
+        self.family_of = np.array([[index[(v, int(m))] for v, m in enumerate(row)] for row in masks])
+        self.codes = {f: self._parent_code(f[1]) for f in self.families}
+        self.target_families = [i for i, (v, _) in enumerate(self.families) if v == target]
+        self.seen = np.zeros(len(self.configs))
+        self.tried = np.zeros(len(self.configs))
+        self.moved = np.zeros(len(self.configs))
+
+    def _parent_code(self, mask: int) -> tuple[np.ndarray, int]:
+        """Each feature configuration's code among the configurations of the parents in ``mask``."""
+        cols = [self.features.index(i) for i in range(self.d) if mask >> i & 1]
+        if not cols:
+            return np.zeros(len(self.configs), np.int64), 1
+        sizes = tuple(int(self.flevels[c]) for c in cols)
+        return np.ravel_multi_index(tuple(self.configs[:, cols].T), sizes), int(np.prod(sizes))
+
+    def config(self, features: np.ndarray) -> int:
+        """The configuration index of one object's feature values."""
+        return int(np.ravel_multi_index(tuple(int(x) for x in features), tuple(self.flevels)))
+
+    def see(self, c: int) -> None:
+        """The camera saw an object of configuration ``c``."""
+        self.seen[c] += 1
+
+    def push(self, c: int, moved: int) -> None:
+        """An object of configuration ``c`` (already seen) was pushed and moved (1) or not (0)."""
+        self.tried[c] += 1
+        self.moved[c] += moved
+
+    def _counts(self, f: int) -> np.ndarray:
+        v, _ = self.families[f]
+        code, q = self.codes[self.families[f]]
+        if v == self.target:
+            return np.stack([np.bincount(code, self.tried - self.moved, q), np.bincount(code, self.moved, q)], 1)
+        r = int(self.flevels[self.features.index(v)])
+        child = self.configs[:, self.features.index(v)]
+        return np.bincount(code * r + child, self.seen, q * r).reshape(q, r)
+
+    def log_posterior(self) -> np.ndarray:
+        """log P(G | D) of every hypothesis: the sum of its BDeu family scores, normalised."""
+        scores = np.array([bdeu(self._counts(f), self.ess) for f in range(len(self.families))])
+        logp = scores[self.family_of].sum(axis=1)
+        return logp - np.logaddexp.reduce(logp)
+
+    def predictive(self) -> np.ndarray:
+        """(G, Q): P(target = 1 | configuration, D, G), the BDeu predictive (N_j1 + a_jk) / (N_j + a_j)
+        of the target's family in each graph."""
+        table = {}
+        for f in self.target_families:
+            n = self._counts(f)
+            q = len(n)
+            table[f] = ((n[:, 1] + self.ess / (2 * q)) / (n.sum(axis=1) + self.ess / q))[self.codes[self.families[f]][0]]
+        return np.array([table[f] for f in self.family_of[:, self.target]])
+
+    def info_gain(self) -> np.ndarray:
+        """(Q,): the expected reduction in the entropy of P(G | D) from pushing one object of each
+        configuration c: H(P(G | D)) - sum_m P(m | c, D) H(P(G | D, (c, m))), where
+        P(G | D, (c, m)) is proportional to P(G | D) P(m | c, D, G) (adding one pushed row multiplies
+        the marginal likelihood by its predictive) and P(m | c, D) = sum_G P(G | D) P(m | c, D, G)."""
+        post = np.exp(self.log_posterior())
+        gain = entropy(post)
+        for p in (self.predictive(), 1.0 - self.predictive()):
+            joint = post[:, None] * p
+            mass = joint.sum(axis=0)
+            gain = gain - mass * entropy(joint / mass, axis=0)
+        return gain
+
+    def map_graph(self, logp: np.ndarray) -> int:
+        """The index of the MAP graph: the first (fewest edges) within ``TIE`` of the maximum."""
+        return int(np.flatnonzero(logp >= logp.max() - TIE)[0])
+
+    def belief_mind(self, g: int) -> np.ndarray:
+        """(Q,): the digital mind's belief under graph g, Beta(1, 1) means (1 + moved) / (2 + tried)
+        over the configurations of g's parents of the target."""
+        code, q = self.codes[self.families[self.family_of[g, self.target]]]
+        return ((1 + np.bincount(code, self.moved, q)) / (2 + np.bincount(code, self.tried, q)))[code]
+
+
+# -- strategies: which object of the pool to push -------------------------------------------
+
+Strategy = Callable[[Posterior, np.ndarray, np.random.Generator], int]
+
+
+def _best(scores: np.ndarray, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """The first pool object of the configuration in view with the largest score (ties at random)."""
+    avail = np.unique(pool)
+    top = avail[scores[avail] >= scores[avail].max() - TIE]
+    return int(np.flatnonzero(pool == rng.choice(top))[0])
+
+
+def random_strategy(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """The baseline: a uniformly random object of the pool (the rows are then draws of the universe)."""
+    return int(rng.integers(len(pool)))
+
+
+def balanced(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """Cycle through the configurations: the one in view pushed least often so far."""
+    return _best(-post.tried, pool, rng)
+
+
+def uncertainty(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """The configuration in view whose Beta(1 + moved, 1 + tried - moved) posterior of P(movable)
+    has the largest variance a b / ((a + b)^2 (a + b + 1))."""
+    a, b = 1 + post.moved, 1 + post.tried - post.moved
+    return _best(a * b / ((a + b) ** 2 * (a + b + 1)), pool, rng)
+
+
+def info_gain(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """The configuration in view with the largest expected entropy reduction (``Posterior.info_gain``)."""
+    return _best(post.info_gain(), pool, rng)
+
+
+STRATEGIES: dict[str, Strategy] = {"random": random_strategy, "balanced": balanced,
+                                   "uncertainty": uncertainty, "info-gain": info_gain}
+
+
+# -- one dataset: a strategy's pushes, scored after each ----------------------------------------
+
+@dataclass(frozen=True)
+class Task:
+    """One (universe, strategy, dataset replicate): ``pushes`` pushes from a pool of ``pool``."""
+
+    root: int
+    universe: str
+    universe_params: str
+    strategy: str
+    replicate: int
+    pool: int
+    pushes: int
+    target: str
+    ess: float
+
+    def key(self, t: int) -> str:
+        """The stored cell of the state after t pushes."""
+        return (f"{self.universe}{self.universe_params}|{self.strategy}|pool={self.pool}|ess={self.ess:g}"
+                f"|replicate={self.replicate}|pushes={t}")
+
+
+@lru_cache(maxsize=16)
+def _world(name: str, params: str, target: str) -> tuple[universes.Universe, list[str], np.ndarray, np.ndarray]:
+    """The universe, its feature columns, its true graph over the observed columns and the true
+    P(target = 1 | configuration), checked for what the exact posterior needs."""
+    u = universes.get(name, **json.loads(params))
+    if target not in u.observed:
+        raise InputError(f"--target {target}: not an observed variable of {name}; expected one of {u.observed}")
+    if any(k == "continuous" for k in u.kinds.values()):
+        raise InputError(f"active: universe {name} has continuous variables; the exact posterior needs discrete ones")
+    truth = u.true_adjacency()
+    t = u.observed.index(target)
+    if truth[t].any():
+        raise InputError(f"active: in {name} the target {target} has children; the hypotheses are target-sink DAGs")
+    features = [c for c in u.observed if c != target]
+    grid = pd.DataFrame(list(itertools.product(*(range(u.levels[c]) for c in features))), columns=features)
+    return u, features, truth, u.probability(target, grid)
+
+
+def _objects(task: Task) -> Iterator[tuple[np.ndarray, int]]:
+    """The dataset's objects in order: (feature values, target), drawn in seeded blocks."""
+    u, features, _, _ = _world(task.universe, task.universe_params, task.target)
+    for block in itertools.count():
+        seed = data.cell_seed(task.root, "active-objects", task.universe, task.universe_params, task.replicate, block)
+        df = u.sample(BLOCK, seed)
+        yield from zip(df[features].to_numpy(), df[task.target].to_numpy())
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """Run one dataset: the pool, then ``pushes`` pushes chosen by the strategy; one row per number
+    of pushes (0 to ``pushes``) with the MAP graph's SHD, both belief errors, the posterior's
+    entropy and MAP probability, and the object pushed (a pure function of the task)."""
+    u, features, truth, p_true = _world(task.universe, task.universe_params, task.target)
+    post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
+    rng = data.rng(data.cell_seed(task.root, "active-strategy", task.universe, task.universe_params,
+                                  task.strategy, task.replicate))
+    stream = _objects(task)
+    pool_c, pool_m = np.zeros(task.pool, np.int64), np.zeros(task.pool, np.int64)
+    for i in range(task.pool):
+        x, m = next(stream)
+        pool_c[i], pool_m[i] = post.config(x), m
+        post.see(pool_c[i])
+    shd: dict[int, float] = {}
+    world_seed = data.seed_id(data.cell_seed(task.root, "active-objects", task.universe, task.universe_params,
+                                             task.replicate, 0))
+    rows = []
+    pushed, moved = -1, -1
+    for t in range(task.pushes + 1):
+        if t:
+            i = STRATEGIES[task.strategy](post, pool_c, rng)
+            pushed, moved = int(pool_c[i]), int(pool_m[i])
+            post.push(pushed, moved)
+            x, m = next(stream)
+            pool_c[i], pool_m[i] = post.config(x), m
+            post.see(pool_c[i])
+        logp = post.log_posterior()
+        g = post.map_graph(logp)
+        if g not in shd:
+            shd[g] = metrics.evaluate(truth, post.graphs[g], with_sid=False)["shd"]
+        bayes = np.exp(logp) @ post.predictive()
+        parents = [u.observed[i] for i in np.flatnonzero(post.graphs[g][:, post.target])]
+        rows.append({"cell": task.key(t), "universe": task.universe, "universe_params": task.universe_params,
+                     "learner": task.strategy, "learner_params": "{}", "n": t, "replicate": task.replicate,
+                     "restart": 0, "seed": world_seed, "error": "", "shd": shd[g],
+                     "belief_error": float(np.abs(post.belief_mind(g) - p_true).mean()),
+                     "belief_error_bayes": float(np.abs(bayes - p_true).mean()),
+                     "entropy": float(entropy(np.exp(logp))), "map_probability": float(np.exp(logp[g])),
+                     "map_parents": ",".join(parents), "pushed": pushed, "moved": moved})
+    return rows
+
+
+# -- the sweep: every (universe, strategy, dataset), stored and resumable --------------------
+
+@dataclass
+class ActiveSpec:
+    """What ``causalbench active`` runs: universes x strategies x datasets, each ``pushes`` pushes
+    from a pool of ``pool`` objects; ``target`` the pushed outcome, ``ess`` BDeu's sample size."""
+
+    universes: list[tuple[str, dict[str, Any]]]
+    strategies: list[str]
+    pushes: int = 200
+    datasets: int = 50
+    pool: int = 18
+    seed: int = 0
+    target: str = "movability"
+    ess: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.universes = [(str(n), dict(p)) for n, p in self.universes]
+        if not self.universes or not self.strategies:
+            raise InputError("active: give at least one universe and one strategy")
+        for s in self.strategies:
+            if s not in STRATEGIES:
+                raise InputError(f"--strategy: unknown strategy {s!r}; expected one of {', '.join(STRATEGIES)}")
+        if len(set(self.strategies)) < len(self.strategies):
+            raise InputError("--strategy: a strategy is given twice")
+        for name in ("pushes", "datasets", "pool"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InputError(f"--{name}: expected a positive integer, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(f"--seed: expected a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.ess, (int, float)) or not self.ess > 0:
+            raise InputError(f"--ess: expected a number > 0, got {self.ess!r}")
+        self.ess = float(self.ess)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The spec as JSON-able data (for the manifest)."""
+        out = asdict(self)
+        out["universes"] = [[n, p] for n, p in self.universes]
+        return out
+
+    def tasks(self) -> list[Task]:
+        """Every (universe, strategy, replicate) task; universes are checked here, before anything runs."""
+        resolved = []
+        for name, params in self.universes:
+            u = universes.get(name, **params)
+            text = json.dumps(u.params, sort_keys=True, separators=(",", ":"), default=str)
+            _world(u.name, text, self.target)
+            resolved.append((u.name, text))
+        if len(set(resolved)) < len(resolved):
+            raise InputError("--universe: the same universe (with the same parameters) is given twice")
+        return [Task(self.seed, u, up, s, k, self.pool, self.pushes, self.target, self.ess)
+                for u, up in resolved for s in self.strategies for k in range(self.datasets)]
+
+
+def run(spec: ActiveSpec, run_dir: str | Path, *, backend: str = "local", jobs: int | None = None,
+        scheduler: Any = None, command: list[str] | None = None) -> pd.DataFrame:
+    """Run (or resume) ``spec`` into ``run_dir`` (``runs.RunStore``, kind "active") and return every
+    stored row; each task's rows are committed in one transaction, and stored tasks are not rerun."""
+    tasks = spec.tasks()
+    store = runs.RunStore(run_dir, "active", spec.to_dict(), command=command,
+                          expected_cells=len(tasks) * (spec.pushes + 1))
+    try:
+        done = store.done()
+        todo = [t for t in tasks if not all(t.key(i) in done for i in range(t.pushes + 1))]
+        for _, rows in executor.run_tasks(run_task, todo, backend=backend, jobs=jobs, scheduler=scheduler):
+            store.write(rows)
+    except BaseException:
+        store.close()
+        raise
+    store.finish(cells_run=len(todo) * (spec.pushes + 1))
+    return runs.load(run_dir)
