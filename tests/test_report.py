@@ -284,7 +284,7 @@ def _sortnregress_truth(rows: list[dict]) -> list[dict]:
 def test_learners_are_compared_with_sortnregress(tmp_path):
     rows = _sortnregress_truth(curve_rows())
     summary = report.summary_table(pd.DataFrame(rows), ("shd", "precision"))
-    assert report._learner_order(summary)[-1] == "sortnregress"  # drawn with the baselines
+    assert report.learner_order(summary)[-1] == "sortnregress"  # drawn with the baselines
     lines = report.baseline_findings(summary, ["shd"])
     assert (f"notears-lasso does not beat {report.BASELINES['sortnregress']} (sortnregress) on shd at n = 2–5 "
             "in paper-3var-one-parent: worse at n = 2–3; tied at n = 4–5") in " ".join(lines)
@@ -355,7 +355,7 @@ def test_reproduction_report_has_the_paper_sections(repro_report):
 def test_paper_verdicts_are_computed(reproduction):
     found = report.collect(reproduction)
     summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
-    paper = report._paper_dict(report.PAPER_DISCOVERY)
+    paper = report.paper_dict(report.PAPER_DISCOVERY)
     table = report.paper_comparison(summary, found.scale, found.curves, paper)
     fig8 = table[table["where"].str.startswith("scale")].set_index("where")["verdict"]
     assert fig8["scale: paper-scaling nodes=2"] == "agrees"  # ours 1, the paper 1
@@ -383,7 +383,7 @@ def test_paper_verdicts_say_where_the_empty_graph_meets_the_claim_too(tmp_path):
     runs.write_manifest(root, {"kind": "reproduce-discovery"})
     found = report.collect(root)
     summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
-    paper = {**report._paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 4}, "stable_precision": {2: 1.0},
+    paper = {**report.paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 4}, "stable_precision": {2: 1.0},
              "stable_shd": {}}
     table = report.paper_comparison(summary, found.scale, found.curves, paper).set_index(["claim", "where"])
     fig8 = table.loc[("first n with mean precision >= 0.75, 2 variables", "scale: paper-scaling nodes=2")]
@@ -434,7 +434,7 @@ def test_stable_point_is_bracketed_and_the_paper_comparison_uses_the_bracket(tmp
     summary = report.summary_table(report.collect(run).curves, report.SUMMARY_METRICS)
     st = sweep.stable_from(summary[summary["learner"] == "notears-lasso"], "shd_skeleton", 0.25).iloc[0]
     assert (st["plateau"], st["n"], st["ci_low"], st["ci_high"]) == (pytest.approx(0.1), 4, 4, np.inf)
-    paper = {**report._paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 8}, "stable_shd": {},
+    paper = {**report.paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 8}, "stable_shd": {},
              "stable_precision": {}}
     found = report.collect(run)
     table = report.paper_comparison(summary, found.scale, found.curves, paper)

@@ -1,0 +1,35 @@
+"""HTML/PNG reports of a run: the key findings first, then curves with CI bands, learners against
+baselines, the artefact checks (sortability), the paper's twin-axis view, samples to target, the
+variable-count plot (Fig 8), the comparison with the paper, runtime and metadata.
+
+A report is one ``index.html`` that opens offline: every figure is a PNG written next to it and
+also embedded as a base64 data URI, the CSS is inline, and every piece of text is HTML-escaped.
+
+Numbers come from ``sweep.summarise`` (per universe, learner and n: the mean over dataset
+replicates and a 95% CI, ``stats.mean_interval``), ``sweep.first_reaching`` and ``sweep.stable_from``
+(samples-to-target and stable points) and ``sweep.samples_to_target`` (Fig 8). "Beats" compares
+means: a higher (or lower, by ``metrics.BETTER``) mean than the baseline's at the same n.
+
+Modules, by concern: ``page`` (the HTML template, shared with the RL report), ``labels`` (names,
+baselines, metric groups), ``reading`` (a run's rows and summaries), ``figures``, ``tables``
+(findings, samples to target), ``paper`` (the paper's numbers beside ours) and ``sections``
+(the sections and ``write_report``). The names below are the package's interface.
+"""
+from __future__ import annotations
+
+from .labels import (BASELINE_STYLE, BASELINES, CURVE_METRICS, PAPER_FIGURES, SORTABILITY, SORTABILITY_WARN,
+                     SUMMARY_METRICS, is_baseline, label, learner_order)
+from .page import CSS, DPI, STYLE, esc, figure, fmt, img, page, paragraphs, png_uri, ranges, slug, table
+from .paper import EMPTY_COLUMN, PAPER_DISCOVERY, STABLE_SLACK, paper_comparison, paper_dict
+from .reading import (Runs, collect, scale_table, sortability_table, sortability_warnings, sortnregress_rows,
+                      standardization, summary_table)
+from .sections import write_report
+from .tables import EMPTY_WHY, LEFT_OUT, STABLE_TOL, TARGET, baseline_findings, empty_notes, left_out, targets_tables
+
+__all__ = ["BASELINES", "BASELINE_STYLE", "CSS", "CURVE_METRICS", "DPI", "EMPTY_COLUMN", "EMPTY_WHY", "LEFT_OUT",
+           "PAPER_DISCOVERY", "PAPER_FIGURES", "Runs", "SORTABILITY", "SORTABILITY_WARN", "STABLE_SLACK",
+           "STABLE_TOL", "STYLE", "SUMMARY_METRICS", "TARGET", "baseline_findings", "collect", "empty_notes", "esc",
+           "figure", "fmt", "img", "is_baseline", "label", "learner_order", "left_out", "page", "paper_comparison",
+           "paper_dict", "paragraphs", "png_uri", "ranges", "scale_table", "slug", "sortability_table",
+           "sortability_warnings", "sortnregress_rows", "standardization", "summary_table", "table",
+           "targets_tables", "write_report"]
