@@ -275,7 +275,9 @@ def _objects(task: Task) -> Iterator[tuple[np.ndarray, int]]:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Run one dataset: the pool, then ``pushes`` pushes chosen by the strategy; one row per number
-    of pushes (0 to ``pushes``) with the MAP graph's SHD, both belief errors, the posterior's
+    of pushes (0 to ``pushes``) with the MAP graph's SHD, its SHD on the edges into the target (the
+    part that pushes inform: the features' edges are learned from what the camera sees, the same
+    for every strategy), both belief errors, the posterior's
     entropy and MAP probability, and the object pushed (a pure function of the task)."""
     u, features, truth, p_true = _world(task.universe, task.universe_params, task.target)
     post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
@@ -288,6 +290,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         pool_c[i], pool_m[i] = post.config(x), m
         post.see(pool_c[i])
     shd: dict[int, float] = {}
+    into: dict[int, float] = {}
     world_seed = data.seed_id(data.cell_seed(task.root, "active-objects", task.universe, task.universe_params,
                                              task.replicate, 0))
     rows = []
@@ -304,11 +307,12 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         g = post.map_graph(logp)
         if g not in shd:
             shd[g] = metrics.evaluate(truth, post.graphs[g], with_sid=False)["shd"]
+            into[g] = float((post.graphs[g][:, post.target] != truth[:, post.target]).sum())
         bayes = np.exp(logp) @ post.predictive()
         parents = [u.observed[i] for i in np.flatnonzero(post.graphs[g][:, post.target])]
         rows.append({"cell": task.key(t), "universe": task.universe, "universe_params": task.universe_params,
                      "learner": task.strategy, "learner_params": "{}", "n": t, "replicate": task.replicate,
-                     "restart": 0, "seed": world_seed, "error": "", "shd": shd[g],
+                     "restart": 0, "seed": world_seed, "error": "", "shd": shd[g], "shd_target": into[g],
                      "belief_error": float(np.abs(post.belief_mind(g) - p_true).mean()),
                      "belief_error_bayes": float(np.abs(bayes - p_true).mean()),
                      "entropy": float(entropy(np.exp(logp))), "map_probability": float(np.exp(logp[g])),
