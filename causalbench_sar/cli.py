@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import numpy as np
+import pandas as pd
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -35,7 +36,7 @@ golden_app = typer.Typer(no_args_is_help=True, help="Golden summary curves (resu
 app.add_typer(golden_app, name="golden")
 reproduce_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, with the paper's settings.")
 app.add_typer(reproduce_app, name="reproduce")
-out = Console()
+out = Console(soft_wrap=True)  # long lines (paths, reasons) are never wrapped or cut
 
 BACKEND_HELP = "local (joblib processes), dask (a Dask cluster) or serial."
 # Options that many commands share, declared once.
@@ -45,6 +46,8 @@ Jobs = Annotated[Optional[int], typer.Option("--jobs", "-j", help="Parallel work
 Backend = Annotated[str, typer.Option("--backend", help=BACKEND_HELP)]
 Scheduler = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address.")]
 RunDir = Annotated[Optional[Path], typer.Option("--run-dir", help="Where results go (resumes).")]
+Force = Annotated[bool, typer.Option("--force", help="When RUN_DIR's results.sqlite is empty or unreadable, "
+                                     "set it aside (renamed .corrupt-TIME) and start over.")]
 Standardize = Annotated[bool, typer.Option("--standardize", help="Every learner fits each dataset standardised "
                                            "(columns centred, unit variance); default: raw data.")]
 
@@ -52,6 +55,28 @@ Standardize = Annotated[bool, typer.Option("--standardize", help="Every learner 
 def _emit(obj: Any) -> None:
     """Print JSON to stdout."""
     sys.stdout.write(json.dumps(obj, indent=2, default=_jsonable) + "\n")
+
+
+def _table(*headers: str) -> Table:
+    """A rich table whose cells are never cut short: a long name or path folds onto the next line
+    rather than ending in an ellipsis."""
+    table = Table()
+    for header in headers:
+        table.add_column(header, overflow="fold")
+    return table
+
+
+def _shown(value: Any) -> str:
+    """A table cell: integers without ".0", missing values (None, NaN, NA) as "-"."""
+    if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
+        return "-"
+    if isinstance(value, (bool, np.bool_)):
+        return "yes" if value else "no"
+    if isinstance(value, (float, np.floating)) and float(value).is_integer():
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        return f"{value:.3g}"
+    return str(value)
 
 
 def _jsonable(x: Any) -> Any:
@@ -189,29 +214,43 @@ def learner_params(values: list[str], flag: str = "--param") -> dict[str, Any]:
 
 @app.command()
 def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
-        learner: str = typer.Option(..., "--learner", "-l", help="A learner name (see learners list)."),
-        param: list[str] = typer.Option([], "--param", "-p", help="Learner parameter k=v; repeatable."),
+        learner: str = typer.Option(..., "--learner", "-l", help="NAME[:k=v,...] (see learners list); edge lists "
+                                    "as forbidden_edges=a->b;c->d."),
+        param: list[str] = typer.Option([], "--param", "-p", help="Deprecated: give parameters as -l NAME:k=v."),
+        out_path: Optional[Path] = typer.Option(None, "--out", help="Write the learned graph as a CSV matrix "
+                                                "(rows causes; the kept edges' weights, 0 elsewhere) that "
+                                                "metrics --pred reads."),
         as_json: AsJson = False) -> None:
-    """Fit one learner to a data file and print the learned edges with their weights."""
+    """Fit one learner to a data file and print the edges it kept, with their weights."""
     import warnings
 
     from . import learners
 
-    model = learners.get(learner, **learner_params(param))
+    name, params = parse_spec(learner)
+    model = learners.get(name, **{**params, **learner_params(param, "--param")})
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         model.fit(data.read_table(path))
     edges = [{"from": a, "to": b, "weight": w} for a, b, w in model.graph_.edges(data="weight")]
     info = model.info_.as_dict()
+    if out_path is not None:
+        # a kept edge without a weight (a required edge the learner left at 0) is written as 1
+        kept = np.where(model.adjacency_ == 1, np.where(model.weights_ != 0, model.weights_, 1.0), 0.0)
+        matrix = pd.DataFrame(kept, index=pd.Index(model.columns_, name="cause"), columns=model.columns_)
+        data.write_table(matrix.reset_index(), out_path)
     if as_json:
-        _emit({"learner": learner, "params": model.get_params(), "columns": model.columns_, "edges": edges,
+        _emit({"learner": name, "params": model.get_params(), "columns": model.columns_, "edges": edges,
                "info": info})
         return
-    table = Table("from", "to", "weight")
-    for e in edges:
-        table.add_row(e["from"], e["to"], f"{e['weight']:+.3f}")
-    out.print(table)
-    out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in info.items()))
+    if edges:
+        table = _table("from", "to", "weight")
+        for e in edges:
+            table.add_row(e["from"], e["to"], f"{e['weight']:+.4g}")
+        out.print(table)
+    out.print(f"{len(edges)} edge(s) kept by {name}" + (f"; matrix written to {out_path}" if out_path else ""),
+              markup=False)
+    out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in info.items()),
+              markup=False)
 
 
 def _specs(text: str, flag: str) -> list[tuple[str, dict[str, Any]]]:
@@ -253,7 +292,9 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
           scheduler: Scheduler = None,
           run_dir: RunDir = None,
           param: list[str] = typer.Option([], "--param", "-p", help="LEARNER.key=value; repeatable."),
-          report: bool = typer.Option(True, "--report/--no-report", help="Write the HTML report at the end."),
+          report: bool = typer.Option(True, "--report/--no-report", help="Write the HTML report at the end "
+                                      "(into RUN_DIR/report)."),
+          force: Force = False,
           ) -> None:
     """SHD, precision and every metric against sample size: one row per fit, resumable."""
     from . import sweep
@@ -262,10 +303,24 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
                            samples=sweep.parse_range(samples), datasets=datasets, restarts=restarts, seed=seed,
                            bootstrap=bootstrap, sortnregress=sortnregress, standardize=standardize)
     where = _run_dir(run_dir, "curve")
-    rows = sweep.run(spec, where, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv)
-    out.print(f"{len(rows)} fits stored in {where}")
+    rows = sweep.run(spec, where, backend=backend, jobs=jobs, scheduler=scheduler, command=sys.argv, force=force)
+    _stored(rows, where)
     if report:
         _report(where, None)
+
+
+def _stored(rows: pd.DataFrame, where: Path, quiet: bool = False) -> None:
+    """Print what a sweep's store holds (fits stored, failed, why and at which n; not when
+    ``quiet``); when every fit failed, say so on stderr and exit 1, before any report is written."""
+    from . import sweep
+
+    if not quiet:
+        out.print(sweep.outcome(rows, where), markup=False, highlight=False)
+    failed = rows["error"].fillna("") != ""
+    if len(rows) and failed.all():
+        sys.stderr.write(f"causalbench: error: every one of the {len(rows)} fits in {where} failed; "
+                         "no report written\n")
+        raise SystemExit(1)
 
 
 @app.command()
@@ -282,6 +337,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
           backend: Backend = "local",
           scheduler: Scheduler = None,
           run_dir: RunDir = None,
+          force: Force = False,
           as_json: AsJson = False,
           ) -> None:
     """Fig 8: for each value of a family parameter, the smallest n whose mean metric reaches a target."""
@@ -292,18 +348,19 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
     if not sep or not key.strip():
         raise InputError(f"--param {param}: expected KEY=a:b or KEY=a,b,c")
     where = _run_dir(run_dir, "scale")
-    result = sweep.scale(name, key.strip(), sweep.parse_range(values, f"--param {key}"), target, where,
-                         learners_=_specs(learner, "--learner"), max_samples=max_samples, universe_params=fixed,
-                         datasets=datasets, seed=seed, standardize=standardize, backend=backend, jobs=jobs,
-                         scheduler=scheduler, command=sys.argv)
+    rows = sweep.run_scale(name, key.strip(), sweep.parse_range(values, f"--param {key}"), target, where,
+                           learners_=_specs(learner, "--learner"), max_samples=max_samples, universe_params=fixed,
+                           datasets=datasets, seed=seed, standardize=standardize, backend=backend, jobs=jobs,
+                           scheduler=scheduler, command=sys.argv, force=force)
+    _stored(rows, where, quiet=as_json)
+    result = sweep.samples_to_target(rows, target, by=key.strip(), seed=seed)
     if as_json:
         _emit(result.to_dict(orient="records"))
         return
-    table = Table(*map(str, result.columns))
+    table = _table(*map(str, result.columns))
     for row in result.itertuples(index=False):
-        table.add_row(*(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row))
+        table.add_row(*map(_shown, row))
     out.print(table)
-    out.print(f"stored in {where}")
 
 
 @runs_app.command("list")
@@ -314,30 +371,88 @@ def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to l
 
     df = runs.list_runs(root)
     if as_json:
-        _emit(df.to_dict(orient="records"))
+        _emit(df.astype(object).where(df.notna(), None).to_dict(orient="records"))
         return
-    table = Table(*df.columns)
+    table = _table(*df.columns)
     for row in df.itertuples(index=False):
-        table.add_row(*map(str, row))
+        table.add_row(*map(_shown, row))
     out.print(table)
 
 
 RL_KINDS = ("tie", "reproduce-rl")
+DISCOVERY_KINDS = ("curve", "scale", "reproduce-discovery")
+REPORT_MARK = ".causalbench-report"
+"""The file a report folder gets, so that ``report --out`` may later write into it again."""
+
+
+def _report_folder(target: Path, own: bool) -> None:
+    """Refuse a report folder that would overwrite other files: ``--out`` must be missing, empty
+    or a folder a report was written to before (it holds ``REPORT_MARK``); ``own`` is the run's
+    own RUN_DIR/report, which only reports use."""
+    flag = "report folder" if own else "--out"
+    if target.exists() and not target.is_dir():
+        raise InputError(f"{flag} {target}: is a file; expected a folder for the report")
+    if own or not target.is_dir() or (target / REPORT_MARK).exists():
+        return
+    others = sorted(p.name for p in target.iterdir())
+    if others:
+        shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+        raise InputError(f"--out {target}: holds files that no report wrote ({shown}); give an empty or new "
+                         "folder, or one a report was written to before")
+
+
+def _check_discovery_run(run_dir: Path) -> None:
+    """One line instead of a report when ``run_dir`` holds no discovery run to report: a store that is
+    corrupt, a run of another kind (a single RL run), no cell stored, or only failed fits."""
+    from . import runs, sweep
+
+    for path in sorted(run_dir.glob(f"**/{runs.MANIFEST}")):
+        try:
+            kind = runs.read_manifest(path.parent).get("kind")
+        except (InputError, AttributeError):
+            continue  # a corrupt manifest is reported by the report itself, or by runs list
+        if kind == "rl":
+            raise InputError(f"{path.parent}: a single RL training run (kind 'rl'); report reads sweeps (curve, "
+                             "scale, reproduce discovery) and RL collections (tie, reproduce rl); evaluate this "
+                             f"run with: causalbench rl evaluate {path.parent}")
+        if kind not in DISCOVERY_KINDS and kind not in RL_KINDS:
+            raise InputError(f"{path.parent}: a run of kind {kind!r}, which has no report; report reads "
+                             f"kinds {', '.join(DISCOVERY_KINDS + RL_KINDS)}")
+    stores = sorted(p.parent for p in run_dir.glob(f"**/{runs.RESULTS}"))
+    if not stores:
+        raise InputError(f"{run_dir}: no run found (no {runs.RESULTS} in it or below it)")
+    rows = [runs.load(path) for path in stores]  # a corrupt store: one line, nothing reported
+    total = sum(len(r) for r in rows)
+    if total == 0:
+        raise InputError(f"{run_dir}: no cell stored yet (0 fits); run or resume the sweep first, "
+                         "so no report was written")
+    failed = [r for r in rows if len(r) and (r["error"].fillna("") != "").all()]
+    if sum(len(r) for r in failed) == total:
+        raise InputError(f"{run_dir}: every one of the {total} stored fits failed, so no report was written "
+                         f"({sweep.outcome(pd.concat(rows, ignore_index=True), run_dir, show=1)})")
 
 
 def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
-    """Write a run's report (an RL collection's own, or the discovery report) and print its path."""
-    from . import report, runs
+    """Write a run's report (an RL collection's own, or the discovery report) into ``out_dir``,
+    by default RUN_DIR/report, and print its path."""
+    from . import runs
 
-    target = out_dir or Path("reports") / run_dir.resolve().name
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: no such run directory")
+    target = out_dir or run_dir / "report"
+    _report_folder(target, own=out_dir is None)
     manifest = runs.read_manifest(run_dir) if (run_dir / runs.MANIFEST).exists() else {}
     if manifest.get("kind") in RL_KINDS:
         from .rl import tie as tie_
 
         index = tie_.write_report(run_dir, target)
     else:
+        from . import report
+
+        _check_discovery_run(run_dir)
         index = report.write_report(run_dir, target, **kwargs)
-    out.print(f"report: {index}")
+    (target / REPORT_MARK).write_text(json.dumps({"run_dir": str(run_dir), "written": runs.now()}) + "\n")
+    out.print(f"report: {index}", markup=False, highlight=False)
     return index
 
 
@@ -348,7 +463,8 @@ MinDatasets = Annotated[Optional[int], typer.Option(
 
 @app.command("report")
 def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
-               out_dir: Optional[Path] = typer.Option(None, "--out", help="Default: reports/<run name>."),
+               out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder: new, empty, or one a "
+                                                      "report wrote before (default: RUN_DIR/report)."),
                min_datasets: MinDatasets = None,
                ) -> None:
     """Write index.html and PNG figures for a run."""
@@ -358,7 +474,9 @@ def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
 @reproduce_app.command("discovery")
 def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discovery"), "--run-dir",
                                                      help="Where results go (resumes)."),
-                        out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder."),
+                        out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder: new, empty, "
+                                                               "or one a report wrote before (default: "
+                                                               "RUN_DIR/report)."),
                         datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
                         standardize: Standardize = False,
                         seed: Seed = 0,
@@ -366,12 +484,17 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
                         backend: Backend = "local",
                         scheduler: Scheduler = None,
                         min_datasets: MinDatasets = None,
+                        force: Force = False,
                         ) -> None:
     """Figs 3-8: the paper's learner and metrics beside corrected metrics, modern learners and baselines."""
-    from . import reproduce
+    from . import reproduce, runs
 
+    if out_dir is not None:
+        _report_folder(out_dir, own=False)  # before the sweeps, not after them
     where = reproduce.discovery(run_dir, datasets=datasets, seed=seed, standardize=standardize, backend=backend,
-                                jobs=jobs, scheduler=scheduler, command=sys.argv)
+                                jobs=jobs, scheduler=scheduler, command=sys.argv, force=force)
+    for part in ("curves", "scale"):
+        _stored(runs.load(where / part), where / part)
     _report(where, out_dir, title="Reproduction of the paper's causal discovery (Figs 3-8)",
             min_success=min_datasets)
 
@@ -497,7 +620,7 @@ def golden_update(csv: Optional[Path] = typer.Option(None, "--csv", help="Defaul
 
 
 @app.command()
-def peers(out_dir: Path = typer.Option(Path("reports/peers"), "--out", help="Report folder."),
+def peers(out_dir: Path = typer.Option(Path("runs/peers/report"), "--out", help="Report folder."),
           setting: list[str] = typer.Option(["paper", "er20"], "--setting", help="paper and/or er20; repeatable."),
           seed: Seed = 0,
           ) -> None:

@@ -7,9 +7,13 @@ arrive differs, and every result comes back with the index of its task.
 """
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, TextIO
 
 from .errors import InputError
 
@@ -106,3 +110,88 @@ def run_tasks(fn: Callable[[Any], Any], tasks: Sequence[Any], *, backend: str = 
     if backend == "local":
         return _run_local(fn, tasks, n_jobs)
     return _run_dask(fn, tasks, n_jobs, scheduler)
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
+class _Lines:
+    """Progress as plain lines on a stream: at most one every ``every`` seconds, from each
+    advance that is due and from a heartbeat thread while nothing completes, and one at the end."""
+
+    def __init__(self, label: str, unit: str, total: int, done: int, every: float, stream: TextIO) -> None:
+        self.label, self.unit, self.total, self.start_done = label, unit, total, done
+        self.done, self.every, self.stream = done, every, stream
+        self.started = self.last = time.monotonic()
+        self.lock = threading.Lock()
+        self.stop = threading.Event()
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.started
+        share = f" ({100 * self.done / self.total:.0f}%)" if self.total else ""
+        text = f"{self.label}: {self.done}/{self.total} {self.unit}{share}, {_duration(elapsed)} elapsed"
+        ran = self.done - self.start_done
+        if 0 < ran and self.done < self.total:
+            text += f", about {_duration(elapsed / ran * (self.total - self.done))} left"
+        return text
+
+    def emit(self, force: bool = False) -> None:
+        with self.lock:
+            now = time.monotonic()
+            if force or now - self.last >= self.every:
+                self.last = now
+                self.stream.write(self.line() + "\n")
+                self.stream.flush()
+
+    def advance(self, k: int = 1) -> None:
+        with self.lock:
+            self.done += k
+        self.emit()
+
+    def beat(self) -> None:
+        while not self.stop.wait(self.every):
+            self.emit()
+
+
+@contextlib.contextmanager
+def progress(label: str, total: int, done: int = 0, *, unit: str = "cells", enabled: bool | None = None,
+             every: float = 5.0, stream: TextIO | None = None) -> Iterator[Callable[[int], None]]:
+    """Report progress over ``total`` units, ``done`` of them already stored; yields ``advance(k)``.
+
+    ``enabled`` True draws a rich bar with an ETA on stderr; None draws it when stderr is a
+    terminal and otherwise writes a plain line (``label: 120/400 cells (30%), 12 s elapsed,
+    about 28 s left``) at most every ``every`` seconds, also while no unit completes, and one at
+    the end; False reports nothing. ``stream`` (default stderr) receives the plain lines.
+    """
+    stream = stream or sys.stderr
+    if enabled is False:
+        yield lambda k=1: None
+        return
+    if enabled or (enabled is None and stream.isatty()):
+        from rich.console import Console
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                   TimeRemainingColumn)
+
+        columns = (TextColumn(unit), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                   TextColumn("eta"), TimeRemainingColumn())
+        with Progress(*columns, console=Console(stderr=True)) as bar:
+            job = bar.add_task(unit, total=total, completed=done)
+            yield lambda k=1: bar.advance(job, k)
+        return
+    lines = _Lines(label, unit, total, done, every, stream)
+    heart = threading.Thread(target=lines.beat, daemon=True) if every > 0 else None
+    if heart is not None:
+        heart.start()
+    try:
+        yield lines.advance
+    finally:
+        lines.stop.set()
+        if heart is not None:
+            heart.join()
+        lines.emit(force=True)

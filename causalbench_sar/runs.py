@@ -120,6 +120,77 @@ def _sql_type(value: Any) -> str:
     return "TEXT"
 
 
+class CorruptStore(InputError):
+    """A run's ``results.sqlite`` is empty, damaged or not a results store: nothing is read or
+    recomputed until the user moves it away or asks to start over (``--force``)."""
+
+
+def store_problem(path: str | Path) -> str:
+    """What is wrong with a ``results.sqlite`` file, in a few words, or "" when it reads as a
+    results store (SQLite's quick check passes and the ``results`` table exists)."""
+    path = Path(path)
+    if path.stat().st_size == 0 and not Path(f"{path}-wal").exists():
+        return "is empty (0 bytes)"
+    try:
+        con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30)
+        try:
+            check = con.execute("PRAGMA quick_check").fetchone()
+            tables = {row[0] for row in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        finally:
+            con.close()
+    except sqlite3.DatabaseError as exc:
+        return f"is not a readable SQLite database ({exc})"
+    if check is None or check[0] != "ok":
+        return f"is damaged (SQLite quick_check: {check[0] if check else 'no answer'})"
+    if "results" not in tables:
+        return "holds no results table"
+    return ""
+
+
+def check_store(run_dir: str | Path, action: str) -> None:
+    """Raise ``CorruptStore`` (one line: the file, what is wrong, what to do) when the run's
+    ``results.sqlite`` exists but is not a readable results store; ``action`` says what the
+    caller did not do (such as "nothing was recomputed")."""
+    path = Path(run_dir) / RESULTS
+    if path.exists():
+        problem = store_problem(path)
+        if problem:
+            raise CorruptStore(f"{path} {problem}; {action}. Restore it from a copy, move it away, or rerun "
+                               "the sweep with --force to set it aside (renamed .corrupt-TIME) and start over")
+
+
+def _set_aside(path: Path) -> str:
+    """Rename a corrupt store (and its WAL files) to ``NAME.corrupt-TIME``; return the new name."""
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    target = path.with_name(f"{path.name}.corrupt-{stamp}")
+    for suffix in ("", "-wal", "-shm"):
+        part = Path(f"{path}{suffix}")
+        if part.exists():
+            os.replace(part, f"{target}{suffix}")
+    return target.name
+
+
+def remove_if_empty(run_dir: str | Path) -> bool:
+    """Delete a run directory that holds no stored cell (no ``results.sqlite`` with a row in it,
+    at any depth): its manifest, lock and empty stores, then the folder if nothing else is left.
+    Return whether the folder is gone; a corrupt store is never deleted. For a folder this
+    invocation created and then failed in, so that no orphan run is left behind."""
+    root = Path(run_dir)
+    if not root.is_dir():
+        return not root.exists()
+    for store in root.glob(f"**/{RESULTS}"):
+        if store_problem(store) or _counts(store)[0] > 0:  # a corrupt store is kept for the user
+            return False
+    ours = {MANIFEST, LOCK, RESULTS, f"{RESULTS}-wal", f"{RESULTS}-shm", "manifest.json.tmp"}
+    for folder in sorted({p for p in root.glob("**/*") if p.is_dir()} | {root}, key=lambda p: -len(p.parts)):
+        for item in folder.iterdir():
+            if item.is_file() and item.name in ours:
+                item.unlink()
+        if not any(folder.iterdir()):
+            folder.rmdir()
+    return not root.exists()
+
+
 def _connect(path: Path) -> sqlite3.Connection:
     con = sqlite3.connect(path, timeout=30)
     con.execute("PRAGMA journal_mode=WAL")
@@ -134,18 +205,24 @@ class RunStore:
     def __init__(self, run_dir: str | Path, kind: str, spec: Mapping[str, Any], *,
                  command: list[str] | None = None, notes: Iterable[str] = (),
                  details: Mapping[str, Any] | None = None, expected_cells: int | None = None,
-                 extendable: Sequence[str] = ()) -> None:
+                 extendable: Sequence[str] = (), force: bool = False) -> None:
         """Open (or create) ``run_dir`` for a sweep of ``spec`` (a JSON-able dict).
 
         If the directory already holds a run with another kind or spec, that is an InputError
         naming the first difference, and nothing is touched; spec keys in ``extendable`` (such
         as a collection's seed count) may change, and the stored spec takes the new value. ``details`` (such as resolved
         universe parameters) and ``notes`` go into the manifest; ``command`` defaults to sys.argv.
+
+        A ``results.sqlite`` that is empty or unreadable is a ``CorruptStore`` error, and nothing
+        is touched; with ``force`` it is set aside as ``results.sqlite.corrupt-TIME`` (recorded in
+        the manifest's history) and the run starts over. A directory that this call creates is
+        removed again if opening fails.
         """
         self.dir = Path(run_dir)
         spec = json.loads(json.dumps(spec, default=_json_default))
         command = list(sys.argv if command is None else command)
         started = now()
+        self.created = not self.dir.exists()
         self.dir.mkdir(parents=True, exist_ok=True)
         # One writer per run directory; the OS drops the lock when the process dies, even by kill -9.
         self._lock = open(self.dir / LOCK, "w")
@@ -155,14 +232,20 @@ class RunStore:
             self._lock.close()
             raise InputError(f"--run-dir {self.dir}: in use by another running sweep") from None
         try:
-            self._open(kind, spec, command, started, notes, details, expected_cells, tuple(extendable))
+            self._open(kind, spec, command, started, notes, details, expected_cells, tuple(extendable), force)
         except BaseException:
             self._lock.close()
+            if self.created:
+                remove_if_empty(self.dir)
             raise
 
     def _open(self, kind: str, spec: dict[str, Any], command: list[str], started: str,
               notes: Iterable[str], details: Mapping[str, Any] | None, expected_cells: int | None,
-              extendable: tuple[str, ...]) -> None:
+              extendable: tuple[str, ...], force: bool) -> None:
+        results = self.dir / RESULTS
+        problem = store_problem(results) if results.exists() else ""
+        if problem and not force:
+            check_store(self.dir, "nothing was recomputed")
         if (self.dir / MANIFEST).exists():
             manifest = read_manifest(self.dir)
 
@@ -184,6 +267,8 @@ class RunStore:
             manifest["expected_cells"] = expected_cells
         manifest["history"].append({"command": command, "started": started, "finished": None,
                                     "versions": package_versions(), "git": git_commit()})
+        if problem:
+            manifest["history"][-1]["set_aside"] = f"{_set_aside(results)} ({RESULTS} {problem})"
         self.manifest = manifest
         write_manifest(self.dir, manifest)
         self.con = _connect(self.dir / RESULTS)
@@ -227,18 +312,30 @@ class RunStore:
         self.con.close()
         self._lock.close()
 
+    def abandon(self) -> None:
+        """Close after a failure; a directory this store created is removed if no cell was stored."""
+        self.close()
+        if self.created:
+            remove_if_empty(self.dir)
+
 
 def load(run_dir: str | Path) -> pd.DataFrame:
     """Every stored row of a run as a DataFrame, in cell order (universe, learner, n, replicate,
-    restart); ``converged`` is a nullable boolean (missing for failed cells)."""
+    restart); ``converged`` is a nullable boolean (missing for failed cells), and every REAL column
+    (the metrics) is float even where no fit succeeded. A corrupt store is a ``CorruptStore``
+    error."""
     path = Path(run_dir) / RESULTS
     if not path.exists():
         raise InputError(f"{run_dir}: not a run directory (no {RESULTS})")
+    check_store(run_dir, "nothing was read")
     con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30)
     try:
         df = pd.read_sql_query("SELECT * FROM results", con)
+        real = [row[1] for row in con.execute("PRAGMA table_info(results)") if row[2] == "REAL"]
     finally:
         con.close()
+    # A REAL column that holds only NULLs (a metric of a run whose every fit failed) stays numeric.
+    df[real] = df[real].astype(float)
     df = df.sort_values(ORDER, kind="stable").reset_index(drop=True)
     df["converged"] = df["converged"].astype("boolean")
     df["error"] = df["error"].fillna("")
@@ -246,34 +343,59 @@ def load(run_dir: str | Path) -> pd.DataFrame:
 
 
 def _counts(path: Path) -> tuple[int, int]:
+    """Rows and failed rows of a store (a store with no results table yet counts 0)."""
     con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=30)
     try:
         total, failed = con.execute("SELECT COUNT(*), SUM(error != '') FROM results").fetchone()
-    except sqlite3.DatabaseError:
+    except sqlite3.OperationalError:
         return 0, 0
     finally:
         con.close()
     return int(total), int(failed or 0)
 
 
+LIST_COLUMNS = ["run_dir", "kind", "created", "universes", "learners", "cells", "expected_cells", "failed",
+                "finished", "problem"]
+"""The columns of ``list_runs``."""
+
+
 def list_runs(root: str | Path = "runs") -> pd.DataFrame:
     """One row per run directory under ``root`` (searched recursively for manifests): its path,
-    kind, creation time, universes, learners, stored and expected cells, failed cells, and
-    whether the last invocation finished."""
+    kind, creation time, universes, learners, stored and expected cells, failed cells, whether
+    the last invocation finished, and ``problem``: why the manifest or the store cannot be read
+    ("" when both can; such a run is listed with what could be read, never skipped). The counts
+    are nullable integers (missing where unknown). A missing ``root`` is an InputError."""
+    if not Path(root).is_dir():
+        raise InputError(f"--root {root}: no such folder")
     rows = []
     for manifest_path in sorted(Path(root).glob(f"**/{MANIFEST}")):
         run_dir = manifest_path.parent
-        manifest = read_manifest(run_dir)
-        spec = manifest.get("spec", {})
-        stored, failed = _counts(run_dir / RESULTS) if (run_dir / RESULTS).exists() else (0, 0)
+        problem = ""
+        try:
+            manifest = read_manifest(run_dir)
+            if not isinstance(manifest, dict):
+                raise InputError(f"{manifest_path}: not a JSON object")
+        except InputError:
+            manifest, problem = {}, f"{MANIFEST} unreadable"
+        spec = manifest.get("spec") if isinstance(manifest.get("spec"), dict) else {}
+        stored, failed = 0, 0
+        if (run_dir / RESULTS).exists():
+            bad = store_problem(run_dir / RESULTS)
+            if bad:
+                problem = "; ".join(filter(None, [problem, f"{RESULTS} {bad}"]))
+                stored = failed = None
+            else:
+                stored, failed = _counts(run_dir / RESULTS)
         history = manifest.get("history") or [{}]
         rows.append({
             "run_dir": str(run_dir), "kind": manifest.get("kind"), "created": manifest.get("created"),
-            "universes": ",".join(u[0] for u in spec.get("universes", [])),
-            "learners": ",".join(lrn[0] for lrn in spec.get("learners", [])),
+            "universes": ",".join(str(u[0]) for u in spec.get("universes", [])),
+            "learners": ",".join(str(lrn[0]) for lrn in spec.get("learners", [])),
             "cells": stored, "expected_cells": manifest.get("expected_cells"), "failed": failed,
-            "finished": history[-1].get("finished") is not None,
+            "finished": history[-1].get("finished") is not None if manifest else None, "problem": problem,
         })
-    columns = ["run_dir", "kind", "created", "universes", "learners", "cells", "expected_cells",
-               "failed", "finished"]
-    return pd.DataFrame(rows, columns=columns)
+    df = pd.DataFrame(rows, columns=LIST_COLUMNS)
+    for column in ("cells", "expected_cells", "failed"):
+        df[column] = df[column].astype("Int64")
+    df["finished"] = df["finished"].astype("boolean")
+    return df

@@ -22,14 +22,12 @@ Summaries treat the dataset as the unit: restarts are first averaged within a re
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import operator
 import re
-import sys
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -106,7 +104,8 @@ class SweepSpec:
 
     def __post_init__(self) -> None:
         self.universes = [_pair(u, "--universe") for u in self.universes]
-        self.learners = [_pair(lrn, "--learner") for lrn in self.learners]
+        self.learners = [(name, learners.coerce(name, params))
+                         for name, params in (_pair(lrn, "--learner") for lrn in self.learners)]
         self.samples = list(self.samples)
         for field_name in ("universes", "learners", "samples"):
             if not getattr(self, field_name):
@@ -230,6 +229,9 @@ class Plan:
 def _learner_plan(spec: SweepSpec, name: str, params: dict[str, Any], notes: list[str]) -> LearnerPlan:
     learners.get(name, **params)  # validates the parameters
     cls = learners.learner_class(name)
+    missing = cls.unavailable()
+    if missing:
+        raise InputError(f"--learner {missing}")
     seeded = not cls.deterministic and "seed" in cls.param_defaults() and "seed" not in params
     restarts = spec.restarts
     if spec.restarts > 1 and not seeded and not spec.bootstrap:
@@ -424,7 +426,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             except FIT_ERRORS as exc:  # a fit the metrics cannot score is recorded, not fatal
                 fitted = f"{type(exc).__name__}: {exc}"
         if isinstance(fitted, str):
-            row["error"] = fitted
+            # every metric column exists even when every fit fails, empty (NULL) in this row
+            row.update({"error": fitted, **dict.fromkeys(metrics.METRICS, math.nan), "dag_threshold": math.nan})
         else:
             info = fitted.info_.as_dict()
             row.update({k: info[k] for k in INFO})
@@ -434,35 +437,20 @@ def run_task(task: Task) -> list[dict[str, Any]]:
 
 # -- the driver side ---------------------------------------------------------------------------
 
-@contextlib.contextmanager
-def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[[int], None]]:
-    """A rich progress bar with an ETA on a terminal (stderr), or a no-op when not a TTY."""
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
-        yield lambda k: None
-        return
-    from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
-                               TimeRemainingColumn)
-
-    columns = (TextColumn("cells"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-               TextColumn("eta"), TimeRemainingColumn())
-    with Progress(*columns, console=Console(stderr=True)) as bar:
-        job = bar.add_task("cells", total=total, completed=done)
-        yield lambda k: bar.advance(job, k)
-
-
 def run(spec: SweepSpec, run_dir: str | Path, *, backend: str = "local", jobs: int | None = None,
         scheduler: Any = None, progress: bool | None = None, command: list[str] | None = None,
-        kind: str = "curve", details: dict[str, Any] | None = None) -> pd.DataFrame:
+        kind: str = "curve", details: dict[str, Any] | None = None, force: bool = False) -> pd.DataFrame:
     """Run (or resume) a sweep into ``run_dir`` and return all its rows (``runs.load``).
 
     Cells already in the store are not recomputed; a store made for a different spec or kind is
-    an InputError. Each completed task's rows are committed in one transaction, so killing the
-    process at any moment loses only the tasks still running. The plan's notes (deterministic
-    restarts) are written to the manifest and issued as warnings. ``details`` adds fields to the
-    manifest (not compared on resume); ``kind`` names the run ("curve", "scale").
+    an InputError, and an empty or corrupt ``results.sqlite`` a ``runs.CorruptStore`` error
+    (``force`` sets it aside and starts over). Each completed task's rows are committed in one
+    transaction, so killing the process at any moment loses only the tasks still running; a run
+    directory that this call created and that holds no cell when it fails is removed. The plan's
+    notes (deterministic restarts) are written to the manifest and issued as warnings.
+    ``details`` adds fields to the manifest (not compared on resume); ``kind`` names the run
+    ("curve", "scale"). ``progress`` is ``executor.progress``'s ``enabled``: by default a bar
+    on a terminal, else a plain line on stderr every few seconds.
     """
     p = plan(spec)
     for note in p.notes:
@@ -470,22 +458,54 @@ def run(spec: SweepSpec, run_dir: str | Path, *, backend: str = "local", jobs: i
     store = runs.RunStore(run_dir, kind, spec.to_dict(), command=command, notes=p.notes,
                           details={"universe_params": p.universe_params,
                                    "learner_params": p.learner_params, **(details or {})},
-                          expected_cells=len(p.cells))
+                          expected_cells=len(p.cells), force=force)
     try:
         done = store.done()
         todo = [t for t in p.tasks if not all(c.key in done for c in t.cells)]
         ran = 0
-        with _progress(progress, len(p.cells), len(p.cells) - sum(len(t.cells) for t in todo)) as advance:
+        stored = len(p.cells) - sum(len(t.cells) for t in todo)
+        with executor.progress(f"{kind} {run_dir}", len(p.cells), stored, enabled=progress) as advance:
             for _, rows in executor.run_tasks(run_task, todo, backend=backend, jobs=jobs,
                                               scheduler=scheduler):
                 store.write(rows)
                 ran += len(rows)
                 advance(len(rows))
     except BaseException:
-        store.close()
+        store.abandon()
         raise
     store.finish(cells_run=ran)
     return runs.load(run_dir)
+
+
+def _sizes(ns: Sequence[int]) -> str:
+    """Sample sizes as short runs: ``1-3, 5, 8``."""
+    out: list[str] = []
+    values = sorted(set(int(n) for n in ns))
+    start = prev = values[0]
+    for n in values[1:] + [None]:
+        if n is not None and n == prev + 1:
+            prev = n
+            continue
+        out.append(str(start) if start == prev else f"{start}-{prev}")
+        if n is not None:
+            start = prev = n
+    return ", ".join(out)
+
+
+def outcome(rows: pd.DataFrame, where: str | Path, *, show: int = 3) -> str:
+    """One line on what a run's store holds: ``40 fits stored in DIR, 10 failed (notears-linear at
+    n = 1: InputError: X: 1 row(s); at least 2 are needed (10 fits))``, the ``show`` commonest
+    reasons with their learners and sample sizes (``and K more reasons`` beyond them)."""
+    failed = rows[rows["error"].fillna("") != ""]
+    text = f"{len(rows)} fits stored in {where}"
+    if failed.empty:
+        return text + ", none failed"
+    groups = sorted(failed.groupby(["learner", "error"], sort=True), key=lambda kv: -len(kv[1]))
+    reasons = [f"{learner} at n = {_sizes(group['n'])}: {error} ({len(group)} fits)"
+               for (learner, error), group in groups[:show]]
+    if len(groups) > show:
+        reasons.append(f"and {len(groups) - show} more reasons")
+    return f"{text}, {len(failed)} failed ({'; '.join(reasons)})"
 
 
 # -- summaries ---------------------------------------------------------------------------------
@@ -769,18 +789,23 @@ def samples_to_target(rows: pd.DataFrame, target: str, *, by: str, n_boot: int =
                                                            kind="stable").reset_index(drop=True)
 
 
-def scale(universe: str, param: str, values: Sequence[Any], target: str, run_dir: str | Path, *,
-          learners_: Sequence[Spec] = (("notears-lasso", {}),), max_samples: int = 30,
-          universe_params: dict[str, Any] | None = None, n_boot: int = 1000,
-          backend: str = "local", jobs: int | None = None, scheduler: Any = None,
-          progress: bool | None = None, command: list[str] | None = None,
-          **spec_fields: Any) -> pd.DataFrame:
-    """Fig 8: run (or resume) the ``scale_spec`` sweep into ``run_dir`` and return
-    ``samples_to_target`` of its rows; the target is checked before anything runs and is
-    recorded in the manifest (it is analysis, so changing it reuses the stored cells)."""
+def run_scale(universe: str, param: str, values: Sequence[Any], target: str, run_dir: str | Path, *,
+              learners_: Sequence[Spec] = (("notears-lasso", {}),), max_samples: int = 30,
+              universe_params: dict[str, Any] | None = None, backend: str = "local", jobs: int | None = None,
+              scheduler: Any = None, progress: bool | None = None, command: list[str] | None = None,
+              force: bool = False, **spec_fields: Any) -> pd.DataFrame:
+    """Run (or resume) the ``scale_spec`` sweep into ``run_dir`` and return its rows; the target
+    is checked before anything runs and is recorded in the manifest (it is analysis, so changing
+    it reuses the stored cells)."""
     parse_target(target)
     spec = scale_spec(universe, param, values, learners_, max_samples=max_samples,
                       universe_params=universe_params, **spec_fields)
-    rows = run(spec, run_dir, backend=backend, jobs=jobs, scheduler=scheduler, progress=progress,
-               command=command, kind="scale", details={"scale": {"param": param, "target": target}})
-    return samples_to_target(rows, target, by=param, n_boot=n_boot, seed=spec.seed)
+    return run(spec, run_dir, backend=backend, jobs=jobs, scheduler=scheduler, progress=progress,
+               command=command, kind="scale", details={"scale": {"param": param, "target": target}}, force=force)
+
+
+def scale(universe: str, param: str, values: Sequence[Any], target: str, run_dir: str | Path, *,
+          n_boot: int = 1000, seed: int = 0, **options: Any) -> pd.DataFrame:
+    """Fig 8: ``run_scale`` (``options`` pass to it) and ``samples_to_target`` of its rows."""
+    rows = run_scale(universe, param, values, target, run_dir, seed=seed, **options)
+    return samples_to_target(rows, target, by=param, n_boot=n_boot, seed=seed)

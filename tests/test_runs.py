@@ -79,7 +79,9 @@ def test_load_and_list_errors_and_listing(tmp_path):
         runs.load(tmp_path)
     with pytest.raises(InputError, match="not a run directory"):
         runs.read_manifest(tmp_path)
-    assert runs.list_runs(tmp_path / "nothing").empty
+    with pytest.raises(InputError, match="--root .*nothing: no such folder"):
+        runs.list_runs(tmp_path / "nothing")
+    assert runs.list_runs(tmp_path).empty
     spec = sweep.SweepSpec(universes=[("paper-2var-connected", {})], learners=[("empty", {})],
                            samples=[1, 3], datasets=2)
     sweep.run(spec, tmp_path / "runs" / "one", backend="serial", progress=False)
@@ -88,7 +90,8 @@ def test_load_and_list_errors_and_listing(tmp_path):
         "run_dir": str(tmp_path / "runs" / "one"), "kind": "curve",
         "created": runs.read_manifest(tmp_path / "runs" / "one")["created"],
         "universes": "paper-2var-connected", "learners": "empty", "cells": 4, "expected_cells": 4,
-        "failed": int((runs.load(tmp_path / "runs" / "one")["error"] != "").sum()), "finished": True}]
+        "failed": int((runs.load(tmp_path / "runs" / "one")["error"] != "").sum()), "finished": True,
+        "problem": ""}]
 
 
 # -- kill -9 -------------------------------------------------------------------------------

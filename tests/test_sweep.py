@@ -1,6 +1,7 @@
 """Sweeps: expansion and seeding, batching, failures, backends, summaries and scale."""
 from __future__ import annotations
 
+import io
 import json
 import math
 import warnings
@@ -287,12 +288,30 @@ def test_dask_scheduler_address():
     assert got == {i: i * i for i in range(5)}
 
 
-def test_quiet_without_a_terminal(tmp_path, capsys):
+def test_progress_lines_without_a_terminal(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sweep.run(small(samples=[3]), tmp_path / "r", backend="serial")
-    out = capsys.readouterr()
-    assert out.out == "" and "cells" not in out.err
+        out = capsys.readouterr()
+        assert out.out == ""
+        assert out.err.splitlines()[-1].startswith(f"curve {tmp_path / 'r'}: 18/18 cells (100%), ")
+        sweep.run(small(samples=[3]), tmp_path / "quiet", backend="serial", progress=False)
+        assert capsys.readouterr() == ("", "")
+
+
+def test_progress_writes_a_line_when_due_and_one_at_the_end():
+    stream = io.StringIO()
+    with executor.progress("curve runs/x", 10, 4, every=0, stream=stream) as advance:
+        advance(2)
+        advance(4)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 3
+    assert lines[0].startswith("curve runs/x: 6/10 cells (60%), ") and "left" in lines[0]
+    assert lines[-1].startswith("curve runs/x: 10/10 cells (100%), ") and "left" not in lines[-1]
+    quiet = io.StringIO()
+    with executor.progress("x", 3, enabled=False, stream=quiet) as advance:
+        advance(3)
+    assert quiet.getvalue() == ""
 
 
 # -- summaries ------------------------------------------------------------------------------

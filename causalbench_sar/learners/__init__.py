@@ -9,6 +9,7 @@ import importlib
 from typing import Any
 
 from ..errors import InputError
+from ..params import coerce_params
 from .base import FitInfo, Learner, NotConvergedWarning, check_data
 
 ALIASES: dict[str, str] = {
@@ -48,13 +49,15 @@ def learner_class(name: str) -> type[Learner]:
 
 
 def get(name: str, **params: Any) -> Learner:
-    """A learner by name, with parameters; an unknown parameter is an InputError."""
-    cls = learner_class(name)
-    known = cls.param_defaults()
-    for key in params:
-        if key not in known:
-            raise InputError(f"learner {name!r} has no parameter {key!r}; expected one of: {', '.join(known)}")
-    return cls(**params)
+    """A learner by name, with parameters checked and typed by ``params.coerce_params`` (strict
+    booleans, finite numbers, edge lists ``a->b;c->d``); an unknown or ill-typed parameter is an
+    InputError."""
+    return learner_class(name)(**coerce(name, params))
 
 
-__all__ = ["ALIASES", "FitInfo", "Learner", "NotConvergedWarning", "check_data", "get", "learner_class", "names"]
+def coerce(name: str, params: dict[str, Any]) -> dict[str, Any]:
+    """A learner's parameters checked against its defaults and typed (``params.coerce_params``)."""
+    return coerce_params(learner_class(name).param_defaults(), params, f"learner {name!r}")
+
+
+__all__ = ["ALIASES", "FitInfo", "Learner", "NotConvergedWarning", "check_data", "coerce", "get", "learner_class", "names"]

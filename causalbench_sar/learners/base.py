@@ -187,8 +187,15 @@ class Learner:
         self.standardize = standardize
         self.forbidden_edges = list(forbidden_edges or [])
         self.required_edges = list(required_edges or [])
-        if w_threshold < 0:
-            raise InputError(f"{self.name}: w_threshold must be >= 0, got {w_threshold}")
+        check_number(self.name, "w_threshold", w_threshold)
+
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why this learner cannot run here (a missing optional package or venv), or "" when it can.
+
+        A sweep asks before any cell runs, so that a missing peer is one error, not a failed row
+        per cell."""
+        return ""
 
     # -- parameters, as scikit-learn does them -------------------------------------------
     @classmethod

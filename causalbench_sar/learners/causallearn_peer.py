@@ -25,6 +25,7 @@ class after the fit.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import warnings
 from typing import Any, Callable, ClassVar
 
@@ -56,6 +57,13 @@ class _CausalLearnPeer(Learner):
 
     # The causal-learn module and function that run the search.
     entry: ClassVar[tuple[str, str]] = ("", "")
+
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why causal-learn's search cannot run here ("" when its module imports)."""
+        if importlib.util.find_spec(cls.entry[0].partition(".")[0]) is None:
+            return f"{cls.name}: needs the causal-learn package, which is not installed; {INSTALL}"
+        return ""
 
     def _search_function(self) -> Callable[..., Any]:
         """causal-learn's search function, or a one-line InputError if causal-learn is missing."""

@@ -162,6 +162,15 @@ class _CausalNexLearner(Learner):
     method: ClassVar[str] = ""
     min_rows: ClassVar[int] = 1  # CausalNex fits one row, and the paper's sweeps start at n = 1
 
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why the CausalNex venv cannot serve this learner ("" when its python imports causalnex)."""
+        peer = CausalNexPeer()
+        if peer.available():
+            return ""
+        return (f"{cls.name}: {peer.python} is missing or cannot import causalnex; "
+                f"run make causalnex-venv or set {ENV_VAR}")
+
     def _peer_params(self) -> dict[str, Any]:
         raise NotImplementedError
 
