@@ -253,6 +253,9 @@ def _world(name: str, params: str, target: str) -> tuple[universes.Universe, lis
     u = universes.get(name, **json.loads(params))
     if target not in u.observed:
         raise InputError(f"--target {target}: not an observed variable of {name}; expected one of {u.observed}")
+    if len(u.observed) > MAX_NODES:
+        raise InputError(f"active: the exact posterior enumerates DAGs for at most {MAX_NODES} observed variables; "
+                         f"{name} has {len(u.observed)}")
     if any(k == "continuous" for k in u.kinds.values()):
         raise InputError(f"active: universe {name} has continuous variables; the exact posterior needs discrete ones")
     truth = u.true_adjacency()

@@ -31,7 +31,6 @@ from matplotlib.figure import Figure
 
 from . import runs, stats
 from .errors import InputError
-from .report import figure, img, page, paragraphs, table
 
 TOL = 0.05
 N_BOOT = 2000
@@ -187,8 +186,11 @@ def curves_figure(part: pd.DataFrame, title: str) -> Figure:
 
 
 def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
-    """Write ``index.html`` (and its PNGs) for an ``active`` run: the pushes-needed tables for both
-    belief rules, the curves per world, how the numbers are computed, and the run's metadata."""
+    """Write ``index.html`` (and its PNGs) into ``out_dir`` (the CLI's: RUN_DIR/report) for an
+    ``active`` run: the pushes-needed tables for both belief rules, the curves per world, how the
+    numbers are computed, and the run's metadata."""
+    from .report import figure, img, page, paragraphs, table
+
     manifest = runs.read_manifest(run_dir)
     if manifest.get("kind") != "active":
         raise InputError(f"{run_dir}: not an active run (kind {manifest.get('kind')!r})")

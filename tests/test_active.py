@@ -1,0 +1,205 @@
+"""Active discovery: the exact posterior against brute force, the strategies, the run store."""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+
+import networkx as nx
+import numpy as np
+import pandas as pd
+import pytest
+
+from causalbench_sar import active, active_report, runs, universes
+from causalbench_sar.errors import InputError
+
+
+def brute_log_evidence(adj: np.ndarray, levels: list[int], objects: list[tuple[tuple[int, ...], int | None]],
+                       target: int, ess: float) -> float:
+    """log p(D | G) by the chain rule of the Dirichlet predictive, row by row, summed over every
+    completion of the targets of objects not pushed (target None): no closed form, no factorising."""
+    d = len(levels)
+    parents = [list(np.flatnonzero(adj[:, v])) for v in range(d)]
+    missing = [i for i, (_, m) in enumerate(objects) if m is None]
+    total = []
+    for fill in itertools.product(range(levels[target]), repeat=len(missing)):
+        done = dict(zip(missing, fill))
+        counts: dict[tuple, float] = {}
+        logp = 0.0
+        for i, (features, m) in enumerate(objects):
+            full = list(features)
+            full.insert(target, done.get(i, m))
+            for v in range(d):
+                q = int(np.prod([levels[p] for p in parents[v]]))
+                j = tuple(full[p] for p in parents[v])
+                n_j = sum(counts.get((v, j, k), 0.0) for k in range(levels[v]))
+                logp += math.log((counts.get((v, j, full[v]), 0.0) + ess / (q * levels[v])) / (n_j + ess / q))
+            for v in range(d):
+                key = (v, tuple(full[p] for p in parents[v]), full[v])
+                counts[key] = counts.get(key, 0.0) + 1
+        total.append(logp)
+    return float(np.logaddexp.reduce(total))
+
+
+def target_sink_dags(d: int, target: int) -> set[bytes]:
+    out = set()
+    pairs = [(i, j) for i in range(d) for j in range(d) if i != j]
+    for bits in itertools.product((0, 1), repeat=len(pairs)):
+        g = nx.DiGraph([p for p, b in zip(pairs, bits) if b])
+        g.add_nodes_from(range(d))
+        if nx.is_directed_acyclic_graph(g) and g.out_degree(target) == 0:
+            out.add(nx.to_numpy_array(g, nodelist=range(d), dtype=np.int8).tobytes())
+    return out
+
+
+def small_case(levels: list[int], target: int, n_seen: int, n_pushed: int, seed: int):
+    r = np.random.default_rng(seed)
+    post = active.Posterior(levels, target, ess=1.0)
+    objects = []
+    for i in range(n_seen):
+        features = tuple(int(r.integers(k)) for t, k in enumerate(levels) if t != target)
+        m = int(r.integers(2)) if i < n_pushed else None
+        objects.append((features, m))
+        post.see(post.config(features))
+        if m is not None:
+            post.push(post.config(features), m)
+    return post, objects
+
+
+@pytest.mark.parametrize("d", [3, 4])
+def test_hypotheses_are_every_target_sink_dag(d):
+    H = active.hypotheses(d, d - 1)
+    assert {g.tobytes() for g in H} == target_sink_dags(d, d - 1)
+    assert len(H) == {3: 12, 4: 200}[d]
+    assert not H[0].any()  # the empty graph first: MAP ties go to the sparsest
+
+
+@pytest.mark.parametrize("levels,target,n_seen,n_pushed,seed",
+                         [([2, 2, 2], 2, 9, 5, 0), ([3, 2, 2], 1, 8, 4, 1), ([2, 2, 2, 2], 3, 7, 3, 2)])
+def test_posterior_matches_brute_force(levels, target, n_seen, n_pushed, seed):
+    post, objects = small_case(levels, target, n_seen, n_pushed, seed)
+    brute = np.array([brute_log_evidence(g, levels, objects, target, 1.0) for g in post.graphs])
+    np.testing.assert_allclose(post.log_posterior(), brute - np.logaddexp.reduce(brute), atol=1e-9)
+
+
+@pytest.mark.parametrize("levels,target,n_seen,seed", [([2, 2, 2], 2, 8, 3), ([2, 2, 2, 2], 3, 6, 4)])
+def test_info_gain_matches_brute_force(levels, target, n_seen, seed):
+    post, objects = small_case(levels, target, n_seen, 3, seed)
+    brute = np.array([brute_log_evidence(g, levels, objects, target, 1.0) for g in post.graphs])
+    p0 = np.exp(brute - np.logaddexp.reduce(brute))
+    gains = post.info_gain()
+    checked = 0
+    for c in range(len(post.configs)):
+        waiting = [i for i, (x, m) in enumerate(objects) if m is None and post.config(x) == c]
+        if not waiting:
+            continue
+        expected, evidence = 0.0, []
+        for m in (0, 1):
+            after = list(objects)
+            after[waiting[0]] = (objects[waiting[0]][0], m)
+            e = np.array([brute_log_evidence(g, levels, after, target, 1.0) for g in post.graphs])
+            evidence.append(np.logaddexp.reduce(e))
+            expected_m = e - evidence[-1]
+            pm = math.exp(evidence[-1] - np.logaddexp.reduce(brute))
+            expected += pm * active.entropy(np.exp(expected_m))
+        assert math.isclose(sum(math.exp(v - np.logaddexp.reduce(brute)) for v in evidence), 1.0, rel_tol=1e-9)
+        assert gains[c] == pytest.approx(active.entropy(p0) - expected, abs=1e-9)
+        checked += 1
+    assert checked >= 2
+
+
+def test_bdeu_of_one_row_is_the_predictive():
+    assert math.exp(active.bdeu(np.array([[1.0, 0.0]]), 1.0)) == pytest.approx(0.5)
+    assert math.exp(active.bdeu(np.array([[1.0, 0.0], [0.0, 0.0]]), 2.0)) == pytest.approx(0.5)
+
+
+def test_strategies_pick_what_they_say():
+    post = active.Posterior([2, 2, 2], 2)
+    for c, n, k in [(0, 3, 0), (1, 1, 1), (2, 2, 1), (3, 5, 5)]:
+        for i in range(n):
+            post.see(c)
+            post.push(c, int(i < k))
+    pool = np.array([3, 0, 2, 0])
+    rng = np.random.default_rng(0)
+    assert pool[active.STRATEGIES["balanced"](post, pool, rng)] == 2  # config 1 is not in view
+    assert active.STRATEGIES["uncertainty"](post, pool, rng) == 2  # Beta(2, 2): the largest variance in view
+    gains = post.info_gain()
+    assert gains[pool[active.STRATEGIES["info-gain"](post, pool, rng)]] == pytest.approx(gains[np.unique(pool)].max())
+    assert {active.STRATEGIES["random"](post, pool, np.random.default_rng(s)) for s in range(20)} == {0, 1, 2, 3}
+
+
+def test_run_task_is_a_pure_function_and_strategies_share_the_objects():
+    task = active.Task(0, "sar-imbalanced", '{"flip":0.0,"p_shape":0.5,"p_texture":0.2}', "balanced", 3, 6, 25,
+                       "movability", 1.0)
+    rows = active.run_task(task)
+    assert rows == active.run_task(task)
+    assert [r["n"] for r in rows] == list(range(26))
+    assert rows[0]["shd"] == 2 and rows[0]["belief_error"] == pytest.approx(np.mean(np.abs(0.5 - np.array([0, 0, 0, 1]))))
+    other = active.run_task(active.Task(*[getattr(task, f) if f != "strategy" else "random"
+                                           for f in task.__dataclass_fields__]))
+    assert rows[0]["seed"] == other[0]["seed"]
+    assert [r["pushed"] for r in rows] != [r["pushed"] for r in other]
+
+
+def test_run_resumes_and_does_not_depend_on_the_backend(tmp_path):
+    spec = active.ActiveSpec(universes=[("sar-xor-imbalanced", {})], strategies=["random", "info-gain"],
+                             pushes=12, datasets=3, pool=5)
+    serial = active.run(spec, tmp_path / "a", backend="serial")
+    local = active.run(spec, tmp_path / "b", backend="local", jobs=2)
+    cols = ["cell", "shd", "shd_target", "belief_error", "belief_error_bayes", "pushed"]
+    pd.testing.assert_frame_equal(serial[cols], local[cols])
+    assert len(serial) == 2 * 3 * 13
+    again = active.run(spec, tmp_path / "a", backend="serial")
+    assert runs.read_manifest(tmp_path / "a")["history"][-1]["cells_run"] == 0
+    pd.testing.assert_frame_equal(serial, again)
+    with pytest.raises(InputError, match="different run"):
+        active.run(active.ActiveSpec(universes=[("sar-xor-imbalanced", {})], strategies=["random"], pushes=12,
+                                     datasets=3, pool=5), tmp_path / "a")
+    index = active_report.write_report(tmp_path / "a", tmp_path / "report")
+    assert "ratio to random" in index.read_text()
+
+
+@pytest.mark.parametrize("kwargs,message", [
+    ({"strategies": ["greedy"]}, "unknown strategy"),
+    ({"pool": 0}, "--pool"),
+    ({"universes": [("sar-large", {})]}, "at most 4"),
+    ({"universes": [("sar-continuous", {})]}, "continuous"),
+    ({"target": "texture"}, "has children"),
+    ({"target": "colour"}, "not an observed variable"),
+])
+def test_bad_input_is_an_input_error(kwargs, message):
+    base = {"universes": [("sar-imbalanced", {})], "strategies": ["random"], "pushes": 5, "datasets": 1}
+    with pytest.raises(InputError, match=message):
+        active.ActiveSpec(**{**base, **kwargs}).tasks()
+
+
+def test_first_from_needs_the_target_to_hold_to_the_end():
+    ok = np.array([[0, 1, 0, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 0]], dtype=bool)
+    assert list(active_report.first_from(ok)) == [3, 0, math.inf]
+
+
+def test_pushes_needed_ratio_is_paired_by_dataset():
+    rows = []
+    for s, shift in (("random", 10), ("balanced", 5)):
+        for k in range(4):
+            for t in range(21):
+                done = t >= shift + k
+                rows.append({"universe": "w", "universe_params": "{}", "learner": s, "replicate": k, "n": t,
+                             "shd": 0.0 if done else 1.0, "shd_target": 0.0 if done else 1.0,
+                             "belief_error": 0.0 if done else 0.5, "belief_error_bayes": 0.0})
+    result = active_report.pushes_needed(pd.DataFrame(rows), n_boot=200)
+    both = result[(result["target"] == "both") & (result["belief"] == "belief_error")].set_index("strategy")
+    assert both.at["random", "pushes"] == 13 and both.at["balanced", "pushes"] == 8
+    assert both.at["balanced", "ratio"] == pytest.approx(8 / 13)
+    assert both.at["balanced", "ratio_low"] <= 8 / 13 <= both.at["balanced", "ratio_high"] < 1
+    assert both.at["balanced", "dataset_mean"] == pytest.approx(6.5)
+
+
+def test_imbalanced_universes_take_a_feature_probability():
+    u = universes.get("sar-imbalanced", p_texture=0.1)
+    df = u.sample(20_000, 0)
+    assert df["texture"].mean() == pytest.approx(0.1, abs=0.01)
+    assert (df["movability"] == (df["texture"] & df["shape"])).all()
+    assert json.loads(json.dumps(u.params)) == {"flip": 0.0, "p_texture": 0.1, "p_shape": 0.5}
+    with pytest.raises(InputError, match=r"\.p: expected a probability"):
+        universes.get("sar-xor-imbalanced", p_texture=1.5)
