@@ -667,7 +667,7 @@ def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u", he
         out.print(table)
         out.print(f"stored in {where}")
     if report:
-        index = active_report.write_report(where, Path("reports") / where.resolve().name)
+        index = active_report.write_report(where, where / "report")
         print(f"report: {index}", file=sys.stderr if as_json else sys.stdout)
 
 
