@@ -24,24 +24,38 @@ try:  # typer >= 0.20 carries its own copy of click
 except ImportError:  # pragma: no cover - older typer uses click itself
     from click.exceptions import ClickException, NoArgsIsHelpError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Benchmark causal discovery for search-and-rescue robots.")
-universes_app = typer.Typer(no_args_is_help=True, help="The universe registry.")
-learners_app = typer.Typer(no_args_is_help=True, help="The bank of structure learners.")
+
+class _Group(typer.core.TyperGroup):
+    """A command group whose list gives each command's first sentence in full (wrapped, never cut)."""
+
+    def format_commands(self, ctx: Any, formatter: Any) -> None:
+        """Write the Commands section."""
+        rows = [(name, cmd.get_short_help_str(limit=10_000)) for name in self.list_commands(ctx)
+                if (cmd := self.get_command(ctx, name)) is not None and not cmd.hidden]
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+
+# Help is plain text: rich markup would turn "a:b:step" into an emoji and "[x]" into a style.
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
+                  cls=_Group, help="Benchmark causal discovery for search-and-rescue robots.")
+universes_app = typer.Typer(no_args_is_help=True, cls=_Group, help="The universe registry.")
+learners_app = typer.Typer(no_args_is_help=True, cls=_Group, help="The bank of structure learners.")
 app.add_typer(universes_app, name="universes")
-runs_app = typer.Typer(no_args_is_help=True, help="Stored runs.")
+runs_app = typer.Typer(no_args_is_help=True, cls=_Group, help="Stored runs.")
 app.add_typer(learners_app, name="learners")
 app.add_typer(runs_app, name="runs")
-golden_app = typer.Typer(no_args_is_help=True, help="Golden summary curves (result-quality regression).")
+golden_app = typer.Typer(no_args_is_help=True, cls=_Group, help="Golden summary curves (result-quality regression).")
 app.add_typer(golden_app, name="golden")
-reproduce_app = typer.Typer(no_args_is_help=True, help="The paper's experiments, with the paper's settings.")
+reproduce_app = typer.Typer(no_args_is_help=True, cls=_Group, help="The paper's experiments, with the paper's settings.")
 app.add_typer(reproduce_app, name="reproduce")
 out = Console(soft_wrap=True)  # long lines (paths, reasons) are never wrapped or cut
 
 BACKEND_HELP = "local (joblib processes), dask (a Dask cluster) or serial."
 # Options that many commands share, declared once.
 AsJson = Annotated[bool, typer.Option("--json", help="Print JSON.")]
-Seed = Annotated[int, typer.Option("--seed", help="Root seed.")]
+Seed = Annotated[int, typer.Option("--seed", min=0, help="Root seed.")]
 Jobs = Annotated[Optional[int], typer.Option("--jobs", "-j", help="Parallel workers (default: every core).")]
 Backend = Annotated[str, typer.Option("--backend", help=BACKEND_HELP)]
 Scheduler = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address.")]
@@ -121,7 +135,7 @@ def universes_list(as_json: AsJson = False) -> None:
 
 
 @universes_app.command("show")
-def universes_show(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
+def universes_show(spec: str = typer.Argument(..., help="NAME[:key=value,...], or a universe file FILE.toml[:key=value,...]."),
                    as_json: AsJson = False) -> None:
     """Show a universe's variables, mechanisms and true edges."""
     summary = _universe_summary(universes.from_spec(spec))
@@ -140,13 +154,13 @@ def universes_show(spec: str = typer.Argument(..., help="NAME or NAME:key=value,
 
 @universes_app.command("validate")
 def universes_validate(path: Path = typer.Argument(..., help="A universe TOML file.")) -> None:
-    """Check a universe file; errors name the file and the field."""
-    u = universes.load_file(path)
+    """Check a universe file and draw a few rows from it; errors name the file and the field."""
+    u = universes.validate_file(path)
     out.print(f"{path}: ok ({u.name}, {len(u.variables)} variables, {int(u.true_adjacency().sum())} true edges)")
 
 
 @app.command()
-def generate(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
+def generate(spec: str = typer.Argument(..., help="NAME[:key=value,...], or a universe file FILE.toml[:key=value,...]."),
              samples: int = typer.Option(..., "--samples", "-n", min=1, help="Number of rows."),
              seed: Seed = 0,
              do: Optional[str] = typer.Option(None, "--do", help="Intervention VAR=VALUE[,VAR=VALUE]."),
@@ -154,7 +168,8 @@ def generate(spec: str = typer.Argument(..., help="NAME or NAME:key=value,..."),
              ) -> None:
     """Draw a seeded dataset from a universe (to stdout as CSV, or to --out)."""
     u = universes.from_spec(spec)
-    interventions = parse_pairs(do, "--do") if do else None
+    interventions = universes.parse_do(do) if do else None
+    u.check_samples(samples, "--samples")
     df = u.sample(samples, data.cell_seed(seed, u.name, u.params, samples, 0), do=interventions)
     if out_path is None:
         df.to_csv(sys.stdout, index=False)
@@ -172,7 +187,7 @@ def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true univers
     from . import metrics
 
     u = universes.from_spec(truth)
-    est = data.read_matrix(pred, u.observed)
+    est = data.read_matrix(pred, u.observed, threshold=threshold)
     scores = metrics.evaluate(u.true_adjacency(), est, threshold=threshold)
     if as_json:
         _emit(scores)
@@ -499,7 +514,7 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
             min_success=min_datasets)
 
 
-rl_app = typer.Typer(help="Train an A2C agent in the SAR env (no subcommand), or evaluate a trained one.")
+rl_app = typer.Typer(cls=_Group, help="Train an A2C agent in the SAR env (no subcommand), or evaluate a trained one.")
 app.add_typer(rl_app, name="rl")
 ScenarioOpt = Annotated[str, typer.Option("--scenario", help="sar-camera (camera, random sides, features shown) "
                                           "or paper (the paper's world and A2C).")]
@@ -519,10 +534,10 @@ def rl(ctx: typer.Context,
        seed: Seed = 0,
        random_room: bool = typer.Option(False, "--random-room", help="Place the room at random (Table III)."),
        immovable_penalty: Optional[float] = typer.Option(
-           None, "--immovable-penalty", help="Cost (>= 0) of each bump into an immovable object (default: the "
-           "scenario's)."),
-       bump_steps: Optional[int] = typer.Option(None, "--bump-steps",
-                                                help="Extra steps (>= 0) each immovable bump costs (a time cost)."),
+           None, "--immovable-penalty", min=0.0, help="Reward cost of each bump into an immovable object, "
+           "subtracted from the step's reward (default: the scenario's)."),
+       bump_steps: Optional[int] = typer.Option(None, "--bump-steps", min=0,
+                                                help="Extra steps each immovable bump costs (a time cost)."),
        view_radius: Optional[int] = typer.Option(None, "--view-radius",
                                                  help="Camera radius in cells (0: reveal only what is bumped)."),
        eval_every: Optional[int] = typer.Option(None, "--eval-every", help="Timesteps between evaluations."),
@@ -672,10 +687,50 @@ def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u", he
 
 
 def main() -> None:
-    """Entry point: run the app, turning usage and input errors into one line and exit code 2."""
+    """Entry point and the CLI's one error boundary. Usage errors and bad input (InputError, or
+    a file that cannot be read or written) print one line on stderr and exit 2; any other
+    exception is a bug: one line that says so, exit 1. ``--debug`` adds the traceback."""
+_STATE = {"debug": False}
+BUG = ("this is a bug in causalbench, not in your input: please report it with the command you ran and the "
+       "output of the same command with --debug")
+
+
+@app.callback()
+def _global_options(debug: bool = typer.Option(False, "--debug", help="On an unexpected error, also print its "
+                                               "traceback (may be given anywhere on the command line).")) -> None:
+    """Benchmark causal discovery for search-and-rescue robots."""
+    _STATE["debug"] = debug
+
+
+def _bug(exc: BaseException) -> str:
+    """The one line for an unexpected exception: its type and message (cut at 300 characters)."""
+    text = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+    return f"internal error: {text if len(text) <= 300 else text[:297] + '...'}; {BUG}"
+
+
+def _fail(message: str, code: int) -> None:
+    """Print the traceback of the exception being handled when --debug is on, then ``message``
+    on one line of stderr, and exit with ``code``."""
+    if _STATE["debug"]:
+        import traceback
+
+        traceback.print_exc()
+    sys.stderr.write(f"causalbench: {' '.join(message.split())}\n")
+    sys.exit(code)
+
+
+def _lift_debug(args: list[str]) -> list[str]:
+    """``--debug`` is a global option; move it in front of the subcommand wherever it was given
+    (before a ``--``), so that ``causalbench generate ... --debug`` works too."""
+    head = args.index("--") if "--" in args else len(args)
+    if "--debug" not in args[:head]:
+        return args
+    return ["--debug"] + [a for i, a in enumerate(args) if not (i < head and a == "--debug")]
+
+
     command = typer.main.get_command(app)
     try:
-        command.main(args=sys.argv[1:], prog_name="causalbench", standalone_mode=False)
+        command.main(args=_lift_debug(sys.argv[1:]), prog_name="causalbench", standalone_mode=False)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:
@@ -685,9 +740,12 @@ def main() -> None:
         sys.stdout.write(exc.format_message() + "\n")
         sys.exit(2)
     except ClickException as exc:
-        message = " ".join(exc.format_message().split())
-        sys.stderr.write(f"causalbench: error: {message}\n")
-        sys.exit(2)
+        _fail(f"error: {exc.format_message()}", 2)
     except InputError as exc:
-        sys.stderr.write(f"causalbench: error: {exc}\n")
-        sys.exit(2)
+        _fail(f"error: {exc}", 2)
+    except OSError as exc:
+        if exc.filename is None:  # not about a file the user named: a bug like any other
+            _fail(_bug(exc), 1)
+        _fail(f"error: {exc.filename}: {exc.strerror or exc}", 2)
+    except Exception as exc:  # noqa: BLE001 - the boundary: anything else is a bug, said in one line
+        _fail(_bug(exc), 1)

@@ -7,8 +7,10 @@ depends only on its own keys, never on which other cells exist or on the order t
 """
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -18,10 +20,13 @@ import pandas as pd
 from .errors import InputError
 
 SeedLike = int | np.random.SeedSequence | np.random.Generator | None
+BYTES_PER_CELL = 32  # a drawn value's footprint while sampling: its array, draws, parent stacks, the frame
 
 
 def cell_seed(root: int, *keys: Any) -> np.random.SeedSequence:
     """The seed sequence of one cell: entropy ``root``, spawn key = blake2b(json(keys)) as 4 words."""
+    if isinstance(root, bool) or not isinstance(root, (int, np.integer)) or root < 0:
+        raise InputError(f"seed {root!r}: expected an integer >= 0")
     blob = json.dumps(keys, sort_keys=True, default=str).encode()
     words = np.frombuffer(hashlib.blake2b(blob, digest_size=16).digest(), dtype=np.uint32)
     return np.random.SeedSequence(entropy=int(root), spawn_key=tuple(int(w) for w in words))
@@ -39,35 +44,73 @@ def rng(seed: SeedLike) -> np.random.Generator:
     return np.random.default_rng(seed)
 
 
+def memory_limit() -> int:
+    """The most bytes one table may take: half of this machine's physical memory."""
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+
+
+def check_cells(rows: int, columns: int, where: str) -> None:
+    """Raise an InputError naming ``where`` when drawing ``rows`` x ``columns`` values would need
+    more than ``memory_limit()`` (at ``BYTES_PER_CELL`` a value), before anything is allocated."""
+    need, limit = rows * columns * BYTES_PER_CELL, memory_limit()
+    if need > limit:
+        raise InputError(f"{where}: {rows} rows x {columns} variables need about {need / 2**30:.3g} GiB, more than "
+                         f"the limit of {limit / 2**30:.3g} GiB (half this machine's memory); ask for at most "
+                         f"{limit // (columns * BYTES_PER_CELL)} rows")
+
+
+def _csv_header(path: Path) -> list[str]:
+    """A CSV file's header as written (pandas renames a repeated name ``x.1``)."""
+    with path.open(newline="", encoding="utf-8") as f:
+        return next(csv.reader(f), [])
+
+
 def read_table(path: str | Path) -> pd.DataFrame:
-    """Read a data file (.csv or .parquet) into a DataFrame; other suffixes are an InputError."""
+    """Read a data file (.csv or .parquet) into a DataFrame; other suffixes, a repeated column
+    name, a file without rows and a file that does not parse are InputErrors."""
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory; expected a .csv or .parquet file")
     readers = {".csv": pd.read_csv, ".parquet": pd.read_parquet}
     if path.suffix not in readers:
         raise InputError(f"{path}: expected a .csv or .parquet file")
     try:
-        return readers[path.suffix](path)
+        header = _csv_header(path) if path.suffix == ".csv" else None
+        df = readers[path.suffix](path)
     except Exception as exc:  # a parser error is bad input, reported in one line
         raise InputError(f"{path}: cannot read: {str(exc).splitlines()[0]}") from None
+    names = header if header is not None else [str(c) for c in df.columns]
+    repeated = [c for i, c in enumerate(names) if c in names[:i]]
+    if repeated:
+        raise InputError(f"{path}: column {repeated[0]!r} appears more than once; give each column its own name")
+    if len(df) == 0:
+        raise InputError(f"{path}: has a header but no rows")
+    return df
 
 
 def write_table(df: pd.DataFrame, path: str | Path) -> Path:
-    """Write a DataFrame to .csv or .parquet, by the path's suffix."""
+    """Write a DataFrame to .csv or .parquet, by the path's suffix, making missing folders;
+    a folder or file that cannot be written is an InputError naming ``--out``."""
     path = Path(path)
     if path.suffix not in (".csv", ".parquet"):
         raise InputError(f"--out {path}: expected a .csv or .parquet file")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    df.to_csv(path, index=False) if path.suffix == ".csv" else df.to_parquet(path, index=False)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        df.to_csv(path, index=False) if path.suffix == ".csv" else df.to_parquet(path, index=False)
+    except OSError as exc:  # pyarrow's errors are OSErrors too, with the reason in their text
+        reason = exc.strerror or " ".join(str(exc).split())
+        raise InputError(f"--out {path}: cannot write: {reason}") from None
     return path
 
 
-def read_matrix(path: str | Path, columns: list[str]) -> np.ndarray:
+def read_matrix(path: str | Path, columns: list[str], threshold: float = 0.0) -> np.ndarray:
     """Read a d x d adjacency or weight matrix from CSV with a header of column names.
 
     The header must hold exactly ``columns`` (in any order); rows follow the header's order and
     the matrix is returned in ``columns`` order. An optional first column of row names is allowed.
+    A diagonal entry with ``|w| > threshold`` (a self-loop, which no DAG has) is an InputError.
     """
     df = read_table(path)
     if df.shape[1] == len(columns) + 1 and not pd.api.types.is_numeric_dtype(df.iloc[:, 0]):
@@ -80,4 +123,9 @@ def read_matrix(path: str | Path, columns: list[str]) -> np.ndarray:
         mat = df.to_numpy(dtype=np.float64)
     except ValueError:
         raise InputError(f"{path}: matrix entries must be numbers") from None
-    return mat[np.ix_(order, order)]
+    mat = mat[np.ix_(order, order)]
+    loops = [(c, w) for c, w in zip(columns, np.diag(mat)) if abs(w) > threshold]
+    if loops:
+        name, w = loops[0]
+        raise InputError(f"{path}: self-loop {name} -> {name} (diagonal entry {w:g}); a DAG has no self-loops")
+    return mat

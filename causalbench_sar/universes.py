@@ -19,10 +19,16 @@ Binary outcomes take ``flip``: the probability the value is inverted. The true D
 from the mechanisms' parents and is never written twice. A string ``"$name"`` in a field is
 replaced by the parameter ``name``. Families whose variable list depends on their parameters
 (``paper-scaling``, ``er-linear``) and real data (``sachs``) name a builder in ``family``.
+
+Wherever a universe name goes (``get``, ``from_spec``, every ``--universe``), a path to a
+universe file goes too: a name ending in ``.toml`` or holding a ``/``. Such a universe's
+``name`` is the file's absolute path, so ``get(u.name)`` finds it again in worker processes
+and reports.
 """
 from __future__ import annotations
 
 import functools
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -52,6 +58,13 @@ DISTRIBUTIONS: dict[str, Callable[..., np.ndarray]] = {
     "exponential": lambda r, n, scale=1.0: r.exponential(scale, n),
     "gumbel": lambda r, n, loc=0.0, scale=1.0: r.gumbel(loc, scale, n),
 }
+DISTRIBUTION_ARGS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "exponential": ("scale",),
+                     "gumbel": ("loc", "scale")}
+SCALES = ("std", "scale")  # distribution arguments that must be >= 0
+MAX_VARIABLES = 10_000  # a universe's variables, hidden ones included (its graph is a d x d matrix)
+TOP_FIELDS = ("name", "description", "figure", "family", "params", "variables")
+VARIABLE_FIELDS = ("name", "kind", "levels", "probs", "p", "distribution", "hidden", "mechanism")
+VALIDATE_ROWS = 20  # rows ``validate_file`` draws, so that errors of sampling show at validation
 
 
 def universe_dir() -> Path:
@@ -204,8 +217,7 @@ class Universe:
         every row and ignores its mechanism, as the robot does by choosing the object it
         pushes. Rows drawn under an intervention carry the mark column ``_do`` ("texture=1").
         """
-        if not isinstance(n, (int, np.integer)) or n < 1:
-            raise InputError(f"universe {self.name}: samples must be a positive integer, got {n!r}")
+        self.check_samples(n)
         r = data.rng(seed)
         do = dict(do or {})
         for name, value in do.items():
@@ -213,8 +225,6 @@ class Universe:
         if self.table is not None:
             if do:
                 raise InputError(f"universe {self.name}: real data cannot be sampled under do()")
-            if n > len(self.table):
-                raise InputError(f"universe {self.name}: asked for {n} rows, the data has {len(self.table)}")
             return self.table.iloc[np.sort(r.choice(len(self.table), n, replace=False))].reset_index(drop=True)
         values: dict[str, np.ndarray] = {}
         for name in self.order:
@@ -226,7 +236,18 @@ class Universe:
             df["_do"] = ",".join(f"{k}={v:g}" for k, v in do.items())
         return df
 
+    def check_samples(self, n: Any, where: str = "samples") -> None:
+        """Raise an InputError naming ``where`` unless n rows can be drawn: a positive integer,
+        within a real data table's rows, and within the memory limit of ``data.check_cells``."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError(f"universe {self.name}: {where} must be a positive integer, got {n!r}")
+        if self.table is not None and n > len(self.table):
+            raise InputError(f"universe {self.name}: {where} {n}: asked for {n} rows, the data has {len(self.table)}")
+        data.check_cells(int(n), len(self.variables), f"universe {self.name}: {where} {n}")
+
     def _check_do(self, name: str, value: float) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.number)) or not np.isfinite(value):
+            raise InputError(f"--do {name}={value}: expected a finite number")
         v = self.variable(name)
         if v.hidden:
             raise InputError(f"--do {name}: {name!r} is hidden; only observed variables can be set")
@@ -253,6 +274,26 @@ class Universe:
         table = big.groupby(cond)[target].mean()
         keys = pd.MultiIndex.from_frame(rows[cond]) if len(cond) > 1 else rows[cond[0]]
         return table.reindex(keys).fillna(0.5).to_numpy()
+
+
+def parse_do(text: str, where: str = "--do") -> dict[str, float]:
+    """Parse interventions ``VAR=VALUE[,VAR=VALUE]``: each variable once, each value a finite
+    number (the universe checks names and levels when it samples)."""
+    out: dict[str, float] = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, sep, value = (part.strip() for part in item.partition("="))
+        if not sep or not name:
+            raise InputError(f"{where}: expected key=value, got {item!r}")
+        if name in out:
+            raise InputError(f"{where}: {name!r} is set twice; give each variable once")
+        try:
+            number = float(value)
+        except ValueError:
+            raise InputError(f"{where} {item}: expected a number, got {value!r}") from None
+        if not np.isfinite(number):
+            raise InputError(f"{where} {item}: expected a finite number")
+        out[name] = number
+    return out
 
 
 def _draw(v: Variable, values: dict[str, np.ndarray], r: np.random.Generator, n: int) -> np.ndarray:
@@ -306,8 +347,31 @@ def _need(table: dict, key: str, where: str) -> Any:
     return table[key]
 
 
+def _table(value: Any, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise InputError(f"{where}: expected a table, got {value!r}")
+    return value
+
+
+def _known_fields(table: dict, known: tuple[str, ...], where: str, what: str) -> None:
+    unknown = [k for k in table if k not in known]
+    if unknown:
+        raise InputError(f"{where}.{unknown[0]}: not a field of {what}; expected one of {list(known)}")
+
+
+def _article(word: str) -> str:
+    return "an" if word[0] in "aeiou" else "a"
+
+
+def _number(value: Any, where: str) -> float:
+    """A finite real number (a bool is not one), or an InputError naming the field."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise InputError(f"{where}: expected a finite number, got {value!r}")
+    return float(value)
+
+
 def _probability(value: Any, where: str) -> float:
-    if not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
         raise InputError(f"{where}: expected a probability in [0, 1], got {value!r}")
     return float(value)
 
@@ -315,11 +379,20 @@ def _probability(value: Any, where: str) -> float:
 def _distribution(spec: Any, where: str) -> dict:
     if not isinstance(spec, dict) or spec.get("kind") not in DISTRIBUTIONS:
         raise InputError(f"{where}: expected a table with kind one of {list(DISTRIBUTIONS)}")
+    args = DISTRIBUTION_ARGS[spec["kind"]]
+    _known_fields(spec, ("kind", *args), where, f"{_article(spec['kind'])} {spec['kind']} distribution")
+    for key in args:
+        if key in spec and _number(spec[key], f"{where}.{key}") < 0 and key in SCALES:
+            raise InputError(f"{where}.{key}: expected a number >= 0, got {spec[key]!r}")
     return spec
 
 
-def _variable(raw: dict, where: str) -> Variable:
+def _variable(raw: Any, where: str) -> Variable:
+    raw = _table(raw, where)
     name = _need(raw, "name", where)
+    if not isinstance(name, str) or not name:
+        raise InputError(f"{where}.name: expected a non-empty string, got {name!r}")
+    _known_fields(raw, VARIABLE_FIELDS, where, "a variable")
     kind = _need(raw, "kind", where)
     if kind not in KINDS:
         raise InputError(f"{where}.kind: unknown kind {kind!r}; expected one of {list(KINDS)}")
@@ -329,6 +402,8 @@ def _variable(raw: dict, where: str) -> Variable:
     if kind == "continuous":
         levels = None
     probs = raw.get("probs")
+    if probs is not None and not isinstance(probs, list):
+        raise InputError(f"{where}.probs: expected a list of probabilities, got {probs!r}")
     if "p" in raw:
         if kind != "binary":
             raise InputError(f"{where}.p: only a binary variable takes p")
@@ -341,29 +416,46 @@ def _variable(raw: dict, where: str) -> Variable:
     dist = _distribution(raw["distribution"], f"{where}.distribution") if "distribution" in raw else None
     mech = None
     if "mechanism" in raw:
-        m = raw["mechanism"]
         mw = f"{where}.mechanism"
+        m = _table(raw["mechanism"], mw)
         mkind = _need(m, "kind", mw)
         if mkind not in MECHANISMS:
             raise InputError(f"{mw}.kind: unknown mechanism {mkind!r}; expected one of {list(MECHANISMS)}")
-        parents = list(_need(m, "parents", mw))
+        _known_fields(m, _mechanism_fields(mkind), mw, f"{_article(mkind)} {mkind} mechanism")
+        parents = _need(m, "parents", mw)
+        if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+            raise InputError(f"{mw}.parents: expected a list of variable names, got {parents!r}")
         if mkind in ("copy", "not") and len(parents) != 1:
             raise InputError(f"{mw}.parents: {mkind} takes exactly one parent, got {parents}")
         if (mkind == "linear-gaussian") != (kind == "continuous"):
             raise InputError(f"{mw}.kind: {mkind} cannot give a {kind} variable")
-        weights = [float(w) for w in m.get("weights", [1.0] * len(parents))]
-        if mkind in SCORED and len(weights) != len(parents):
-            raise InputError(f"{mw}.weights: expected {len(parents)} weights, got {len(weights)}")
+        weights = m.get("weights", [1.0] * len(parents))
+        if not isinstance(weights, list) or len(weights) != len(parents):
+            raise InputError(f"{mw}.weights: expected a list of {len(parents)} numbers, one per parent, got {weights!r}")
+        weights = [_number(w, f"{mw}.weights[{i}]") for i, w in enumerate(weights)]
         noise = m.get("noise", 0.0)
         if isinstance(noise, dict):
             _distribution(noise, f"{mw}.noise")
-        elif not isinstance(noise, (int, float)) or noise < 0:
+        elif isinstance(noise, bool) or not isinstance(noise, (int, float)) or not 0 <= noise < math.inf:
             raise InputError(f"{mw}.noise: expected a scale >= 0 or a distribution table, got {noise!r}")
-        mech = Mechanism(kind=mkind, parents=parents, weights=weights, bias=float(m.get("bias", 0.0)),
-                         threshold=float(m.get("threshold", 0.0)),
+        mech = Mechanism(kind=mkind, parents=parents, weights=weights, bias=_number(m.get("bias", 0.0), f"{mw}.bias"),
+                         threshold=_number(m.get("threshold", 0.0), f"{mw}.threshold"),
                          flip=_probability(m.get("flip", 0.0), f"{mw}.flip"), noise=noise)
-    return Variable(name=name, kind=kind, levels=levels, probs=probs, distribution=dist,
-                    hidden=bool(raw.get("hidden", False)), mechanism=mech)
+    hidden = raw.get("hidden", False)
+    if not isinstance(hidden, bool):
+        raise InputError(f"{where}.hidden: expected true or false, got {hidden!r}")
+    return Variable(name=name, kind=kind, levels=levels, probs=probs, distribution=dist, hidden=hidden,
+                    mechanism=mech)
+
+
+def _mechanism_fields(kind: str) -> tuple[str, ...]:
+    """The fields a mechanism of ``kind`` reads; any other field is a mistake worth naming."""
+    fields = ("kind", "parents")
+    if kind in SCORED:
+        fields += ("weights", "bias")
+    if kind == "threshold":
+        fields += ("threshold",)
+    return fields + (("noise",) if kind == "linear-gaussian" else ("flip",))
 
 
 def _order(variables: list[Variable], where: str) -> list[str]:
@@ -394,9 +486,12 @@ def _order(variables: list[Variable], where: str) -> list[str]:
 
 def build(raw: dict, params: dict[str, Any] | None = None, where: str = "universe") -> Universe:
     """A Universe from a parsed universe table and parameter overrides, validated."""
+    raw = _table(raw, where)
     for key in ("name", "description"):
-        _need(raw, key, where)
-    defaults = dict(raw.get("params", {}))
+        if not isinstance(_need(raw, key, where), str):
+            raise InputError(f"{where}.{key}: expected a string, got {raw[key]!r}")
+    _known_fields(raw, TOP_FIELDS, where, "a universe file")
+    defaults = dict(_table(raw.get("params", {}), f"{where}.params"))
     params = dict(params or {})
     for key in params:
         if key not in defaults:
@@ -413,22 +508,50 @@ def build(raw: dict, params: dict[str, Any] | None = None, where: str = "univers
     raw_vars = _substitute(_need(raw, "variables", where), params, f"{where}.variables")
     if not isinstance(raw_vars, list) or not raw_vars:
         raise InputError(f"{where}.variables: expected a non-empty list of variable tables")
+    if len(raw_vars) > MAX_VARIABLES:
+        raise InputError(f"{where}.variables: {len(raw_vars)} variables, more than the limit of {MAX_VARIABLES}")
     variables = [_variable(v, f"{where}.variables[{i}]") for i, v in enumerate(raw_vars)]
     order = _order(variables, where) if table_graph is None else [v.name for v in variables]
     return Universe(name=raw["name"], description=raw["description"], variables=variables, params=params,
                     figure=raw.get("figure"), source=where, table=table, table_graph=table_graph, order=order)
 
 
+def is_file_name(name: str) -> bool:
+    """Whether a universe name is a path to a universe file (it ends in .toml or holds a /)."""
+    return name.endswith(".toml") or "/" in name
+
+
 def load_file(path: str | Path, **params: Any) -> Universe:
     """Read and validate one universe file; every error names the file and the field."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory; expected a universe .toml file") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a text file; expected a universe .toml file (UTF-8 TOML)") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML: {exc}") from None
     return build(raw, params, where=str(path))
+
+
+def validate_file(path: str | Path, **params: Any) -> Universe:
+    """Read a universe file as ``load_file`` does, then draw a few rows and compute its true
+    graph, so that a value only sampling would trip over is reported now, naming the file."""
+    u = load_file(path, **params)
+    try:
+        u.sample(min(VALIDATE_ROWS, len(u.table)) if u.table is not None else VALIDATE_ROWS, 0)
+        u.true_adjacency()
+    except InputError:
+        raise
+    except (TypeError, ValueError, ArithmeticError) as exc:
+        raise InputError(f"{path}: drawing {VALIDATE_ROWS} rows failed: {type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}") from None
+    return u
 
 
 @functools.lru_cache(maxsize=1)
@@ -445,9 +568,16 @@ def names() -> list[str]:
 
 
 def get(name: str, **params: Any) -> Universe:
-    """A universe by name with parameter overrides (``get("paper-2var-connected", flip=0.1)``)."""
+    """A universe by name with parameter overrides (``get("paper-2var-connected", flip=0.1)``),
+    or from a universe file (``get("./my-world.toml", flip=0.1)``), named by its absolute path."""
+    if is_file_name(name):
+        path = Path(name).expanduser().resolve()
+        u = load_file(path, **params)
+        u.name = str(path)
+        return u
     if name not in _files():
-        raise InputError(f"unknown universe {name!r}; expected one of: {', '.join(_files())}")
+        raise InputError(f"unknown universe {name!r}; expected one of: {', '.join(_files())}, "
+                         f"or a path to a universe .toml file")
     return load_file(_files()[name], **params)
 
 
@@ -461,16 +591,17 @@ def from_spec(spec: str) -> Universe:
 
 # -- families: universes whose variable list is built from their parameters ---------------------
 
-def _int_param(params: dict, key: str, low: int, where: str) -> int:
+def _int_param(params: dict, key: str, low: int, where: str, high: int | None = None) -> int:
     value = params[key]
-    if not isinstance(value, int) or value < low:
-        raise InputError(f"{where}: parameter {key} must be an integer >= {low}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        expected = f"an integer >= {low}" if high is None else f"an integer in {low}..{high}"
+        raise InputError(f"{where}: parameter {key} must be {expected}, got {value!r}")
     return value
 
 
 def _scaling(params: dict, where: str) -> dict:
     """Fig 8: k uniform nodes, Node_1 += Node_0, the rest independent."""
-    k = _int_param(params, "nodes", 2, where)
+    k = _int_param(params, "nodes", 2, where, MAX_VARIABLES)
     variables = [{"name": f"Node_{i}", "kind": "continuous", "distribution": {"kind": "uniform"}} for i in range(k)]
     variables[1] = {"name": "Node_1", "kind": "continuous",
                     "mechanism": {"kind": "linear-gaussian", "parents": ["Node_0"], "weights": [1.0],
@@ -480,20 +611,28 @@ def _scaling(params: dict, where: str) -> dict:
 
 def _er_linear(params: dict, where: str) -> dict:
     """The NOTEARS benchmark SEM: ER or SF graph, weights uniform on +-[0.5, 2], noise scale 1."""
-    d = _int_param(params, "nodes", 2, where)
+    d = _int_param(params, "nodes", 2, where, MAX_VARIABLES)
     k = params["edges_per_node"]
-    if not isinstance(k, (int, float)) or k <= 0:
-        raise InputError(f"{where}: parameter edges_per_node must be > 0, got {k!r}")
+    if isinstance(k, bool) or not isinstance(k, (int, float)) or not 0 < k < math.inf:
+        raise InputError(f"{where}: parameter edges_per_node must be a number > 0, got {k!r}")
+    if params["graph"] not in ("ER", "SF"):
+        raise InputError(f"{where}: parameter graph must be ER or SF, got {params['graph']!r}")
+    if params["graph"] == "ER":  # round(k d) edges of the d (d - 1) / 2 a DAG can hold
+        edges, most, what = int(round(k * d)), d * (d - 1) // 2, "edges in all"
+    else:  # each node attaches to round(k) earlier ones
+        edges, most, what = int(round(k)), d - 1, "parents per node"
+    if edges > most:
+        raise InputError(f"{where}: parameter edges_per_node={k:g} asks for {edges} {what}; an {params['graph']} "
+                         f"graph on {d} nodes holds at most {most}")
+    _int_param(params, "graph_seed", 0, where)
     noises = {"gauss": {"kind": "normal"}, "exp": {"kind": "exponential"}, "gumbel": {"kind": "gumbel"}}
     if params["noise"] not in noises:
         raise InputError(f"{where}: parameter noise must be one of {list(noises)}, got {params['noise']!r}")
     r = np.random.default_rng(data.cell_seed(int(params["graph_seed"]), "er-linear-graph", d, k, params["graph"]))
     if params["graph"] == "ER":
-        und = nx.gnm_random_graph(d, min(int(round(k * d)), d * (d - 1) // 2), seed=int(r.integers(2**31)))
-    elif params["graph"] == "SF":
-        und = nx.barabasi_albert_graph(d, max(1, min(int(round(k)), d - 1)), seed=int(r.integers(2**31)))
+        und = nx.gnm_random_graph(d, edges, seed=int(r.integers(2**31)))
     else:
-        raise InputError(f"{where}: parameter graph must be ER or SF, got {params['graph']!r}")
+        und = nx.barabasi_albert_graph(d, max(1, edges), seed=int(r.integers(2**31)))
     order = r.permutation(d)  # a random causal order; edges point from earlier to later
     rank = np.argsort(order)
     parents: dict[int, list[int]] = {j: [] for j in range(d)}
@@ -513,6 +652,9 @@ def _er_linear(params: dict, where: str) -> dict:
     return {"variables": variables}
 
 
+DATASETS = ("sachs",)  # cdt.data datasets with a causal graph that this family has been checked on
+
+
 @functools.lru_cache(maxsize=None)
 def _load_dataset(name: str) -> tuple[pd.DataFrame, nx.DiGraph]:
     import contextlib
@@ -526,6 +668,8 @@ def _load_dataset(name: str) -> tuple[pd.DataFrame, nx.DiGraph]:
 def _dataset(params: dict, where: str) -> dict:
     """Real data with a known graph, through ``cdt.data.load_dataset``; the parameter
     ``reverse`` lists edges ``"A->B"`` of the loaded graph to turn round (corrections)."""
+    if params["dataset"] not in DATASETS:
+        raise InputError(f"{where}: parameter dataset must be one of {list(DATASETS)}, got {params['dataset']!r}")
     frame, graph = _load_dataset(params["dataset"])
     columns = [str(c) for c in frame.columns]
     graph = graph.copy()
