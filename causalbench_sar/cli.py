@@ -686,10 +686,6 @@ def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u", he
         print(f"report: {index}", file=sys.stderr if as_json else sys.stdout)
 
 
-def main() -> None:
-    """Entry point and the CLI's one error boundary. Usage errors and bad input (InputError, or
-    a file that cannot be read or written) print one line on stderr and exit 2; any other
-    exception is a bug: one line that says so, exit 1. ``--debug`` adds the traceback."""
 _STATE = {"debug": False}
 BUG = ("this is a bug in causalbench, not in your input: please report it with the command you ran and the "
        "output of the same command with --debug")
@@ -728,6 +724,10 @@ def _lift_debug(args: list[str]) -> list[str]:
     return ["--debug"] + [a for i, a in enumerate(args) if not (i < head and a == "--debug")]
 
 
+def main() -> None:
+    """Entry point and the CLI's one error boundary. Usage errors and bad input (InputError, or
+    a file that cannot be read or written) print one line on stderr and exit 2; any other
+    exception is a bug: one line that says so, exit 1. ``--debug`` adds the traceback."""
     command = typer.main.get_command(app)
     try:
         command.main(args=_lift_debug(sys.argv[1:]), prog_name="causalbench", standalone_mode=False)
