@@ -60,8 +60,12 @@ def canonical(params: dict[str, Any]) -> str:
     return json.dumps(params, sort_keys=True, separators=(",", ":"), default=str)
 
 
+MAX_VALUES = 10_000  # values a range may hold (its list is made, and a sweep runs every one)
+
+
 def parse_range(text: str, where: str = "--samples") -> list[int]:
-    """Integers from ``a:b`` (a to b inclusive), ``a:b:step``, or a list ``a,b,c``."""
+    """Integers from ``a:b`` (a to b inclusive), ``a:b:step``, or a list ``a,b,c``; at most
+    ``MAX_VALUES`` of them, counted before the list is made."""
     text = text.strip()
     try:
         if ":" in text:
@@ -69,14 +73,17 @@ def parse_range(text: str, where: str = "--samples") -> list[int]:
             if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] < 1):
                 raise ValueError
             start, stop, step = parts[0], parts[1], parts[2] if len(parts) == 3 else 1
-            values = list(range(start, stop + 1, step))
+            values: Sequence[int] = range(start, stop + 1, step)
         else:
             values = [int(p) for p in text.split(",") if p.strip()]
     except ValueError:
         raise InputError(f"{where}: expected a:b, a:b:step or a,b,c of integers, got {text!r}") from None
+    if len(values) > MAX_VALUES:
+        raise InputError(f"{where} {text}: {len(values)} values, more than the limit of {MAX_VALUES}; "
+                         f"use a step (a:b:step) or a list a,b,c")
     if not values:
         raise InputError(f"{where}: {text!r} holds no values")
-    return values
+    return list(values)
 
 
 @dataclass
@@ -254,6 +261,8 @@ def plan(spec: SweepSpec) -> Plan:
     resolved = []
     for name, params in spec.universes:
         u = universes.get(name, **params)
+        for n in {min(spec.samples), max(spec.samples)}:  # sizes and memory, before anything runs
+            u.check_samples(n, "--samples")
         resolved.append((u.name, canonical(u.params), tuple(u.observed)))
     if len(set(resolved)) < len(resolved):
         raise InputError("--universe: the same universe (with the same parameters) is given twice")
@@ -723,8 +732,9 @@ def scale_spec(universe: str, param: str, values: Sequence[Any], learners_: Sequ
     """The sweep behind ``scale``: the family ``universe`` at each ``param`` value (other
     parameters from ``universe_params``), every n in 1..max_samples, and the given learners.
     ``spec_fields`` (datasets, seed, restarts, ...) pass to SweepSpec."""
-    if isinstance(max_samples, bool) or not isinstance(max_samples, int) or max_samples < 1:
-        raise InputError(f"--max-samples: expected a positive integer, got {max_samples!r}")
+    if isinstance(max_samples, bool) or not isinstance(max_samples, int) or not 1 <= max_samples <= MAX_VALUES:
+        raise InputError(f"--max-samples: expected an integer in 1..{MAX_VALUES} (every n up to it is fitted), "
+                         f"got {max_samples!r}")
     base = dict(universe_params or {})
     return SweepSpec(universes=[(universe, {**base, param: v}) for v in values],
                      learners=list(learners_), samples=list(range(1, max_samples + 1)), **spec_fields)
