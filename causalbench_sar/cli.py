@@ -179,7 +179,7 @@ def generate(spec: str = typer.Argument(..., help="NAME[:key=value,...], or a un
 
 
 @app.command("metrics")
-def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true universe, NAME[:k=v,...]."),
+def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true universe, NAME[:k=v,...] or FILE.toml[:k=v,...]."),
                 pred: Path = typer.Option(..., "--pred", help="CSV adjacency or weight matrix with a header."),
                 threshold: float = typer.Option(0.0, "--threshold", min=0.0, help="Edges are |w| > threshold."),
                 as_json: AsJson = False) -> None:
@@ -268,6 +268,11 @@ def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
               markup=False)
 
 
+def _universe_specs(text: str) -> list[tuple[str, dict[str, Any]]]:
+    """Universe specs from ``--universe U[,U...]``, a universe file's name made absolute."""
+    return [(universes.absolute_spec(name), params) for name, params in _specs(text, "--universe")]
+
+
 def _specs(text: str, flag: str) -> list[tuple[str, dict[str, Any]]]:
     return [parse_spec(s) for s in split_specs(text)] or [parse_spec(text)]
 
@@ -293,7 +298,8 @@ def _run_dir(run_dir: Optional[Path], kind: str) -> Path:
 
 
 @app.command()
-def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], each NAME[:k=v,...]."),
+def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], each NAME[:k=v,...] or a universe "
+                                       "file FILE.toml[:k=v,...]."),
           learner: str = typer.Option(..., "--learner", "-l", help="L[,L...], each NAME[:k=v,...]."),
           samples: str = typer.Option("1:30", "--samples", help="a:b, a:b:step or a,b,c."),
           datasets: int = typer.Option(10, "--datasets", help="Dataset replicates per n."),
@@ -314,7 +320,7 @@ def curve(universe: str = typer.Option(..., "--universe", "-u", help="U[,U...], 
     """SHD, precision and every metric against sample size: one row per fit, resumable."""
     from . import sweep
 
-    spec = sweep.SweepSpec(universes=_specs(universe, "--universe"), learners=_learner_specs(learner, param),
+    spec = sweep.SweepSpec(universes=_universe_specs(universe), learners=_learner_specs(learner, param),
                            samples=sweep.parse_range(samples), datasets=datasets, restarts=restarts, seed=seed,
                            bootstrap=bootstrap, sortnregress=sortnregress, standardize=standardize)
     where = _run_dir(run_dir, "curve")
@@ -339,7 +345,7 @@ def _stored(rows: pd.DataFrame, where: Path, quiet: bool = False) -> None:
 
 
 @app.command()
-def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help="A family, NAME[:k=v,...]."),
+def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help="A family, NAME[:k=v,...] or FILE.toml[:k=v,...]."),
           param: str = typer.Option("nodes=2:9", "--param", help="The varied parameter, KEY=a:b or KEY=a,b,c."),
           target: str = typer.Option("paper_precision>=0.75", "--target", help="METRIC>=VALUE (or <=, >, <)."),
           learner: str = typer.Option("notears-lasso:w_threshold=0.8,beta=0.01,max_iter=50", "--learner", "-l",
@@ -358,7 +364,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
     """Fig 8: for each value of a family parameter, the smallest n whose mean metric reaches a target."""
     from . import sweep
 
-    name, fixed = parse_spec(universe)
+    name, fixed = parse_spec(universes.absolute_spec(universe))
     key, sep, values = param.partition("=")
     if not sep or not key.strip():
         raise InputError(f"--param {param}: expected KEY=a:b or KEY=a,b,c")
@@ -523,7 +529,8 @@ ScenarioOpt = Annotated[str, typer.Option("--scenario", help="sar-camera (camera
 @rl_app.callback(invoke_without_command=True)
 def rl(ctx: typer.Context,
        universe: Optional[str] = typer.Option(None, "--universe", "-u",
-                                              help="NAME[:k=v,...] with movability (default: the scenario's)."),
+                                              help="NAME[:k=v,...] or FILE.toml[:k=v,...], with movability "
+                                                   "(default: the scenario's)."),
        scenario: ScenarioOpt = "sar-camera",
        objects: int = typer.Option(18, "--objects", help="Scattered objects (the paper: 6, 12, 18)."),
        agent: str = typer.Option("oracle", "--agent", help="oracle, learned, online or none."),
@@ -550,7 +557,8 @@ def rl(ctx: typer.Context,
 
     name, params = parse_spec(learner) if learner else (None, {})
     where = _run_dir(run_dir, f"rl-{agent}")
-    result = train.train(universe or scenarios.get(scenario).universe, scenario=scenario, run_dir=where,
+    result = train.train(universes.absolute_spec(universe or scenarios.get(scenario).universe), scenario=scenario,
+                         run_dir=where,
                          objects=objects, agent=agent, learner=name, learner_params=params,
                          discovery_samples=discovery_samples, timesteps=timesteps, envs=envs, seed=seed,
                          random_room=random_room, immovable_penalty=immovable_penalty, bump_steps=bump_steps,
@@ -578,7 +586,7 @@ def rl_evaluate(run_dir: Path = typer.Argument(..., help="An RL run directory (r
 
 @app.command()
 def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
-                                              help="NAME[:k=v,...] (default: the scenario's)."),
+                                              help="NAME[:k=v,...] or FILE.toml[:k=v,...] (default: the scenario's)."),
         scenario: ScenarioOpt = "sar-camera",
         learner: str = typer.Option("ges", "--learner", "-l", help="NAME[:k=v,...][,NAME...]: one or more learners."),
         samples: str = typer.Option("2,4,8,16,32", "--samples",
@@ -601,7 +609,8 @@ def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
     learners_ = [parse_spec(text) for text in split_specs(learner)]
     where = _run_dir(run_dir, "tie")
     sizes = [] if samples.strip().lower() == "none" else sweep.parse_range(samples)
-    tie_.tie(universe, learners_, run_dir=where, scenario=scenario, samples=sizes,
+    tie_.tie(universes.absolute_spec(universe) if universe else None, learners_, run_dir=where, scenario=scenario,
+             samples=sizes,
              seeds=seeds, timesteps=timesteps, objects=objects, online=online,
              options={"envs": envs} if envs is not None else None, backend=backend, jobs=jobs,
              scheduler=scheduler, command=sys.argv, announce=lambda note: out.print(f"tie: {note}"))
