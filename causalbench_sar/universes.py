@@ -521,6 +521,16 @@ def is_file_name(name: str) -> bool:
     return name.endswith(".toml") or "/" in name
 
 
+def absolute_spec(spec: str) -> str:
+    """A spec ``NAME[:k=v,...]`` whose name, when it is a universe file, is made an absolute
+    path (so that a run resumed, reported or evaluated from another folder finds the file);
+    other specs come back as they are."""
+    name, sep, rest = spec.partition(":")
+    if not is_file_name(name.strip()):
+        return spec
+    return str(Path(name.strip()).expanduser().resolve()) + sep + rest
+
+
 def load_file(path: str | Path, **params: Any) -> Universe:
     """Read and validate one universe file; every error names the file and the field."""
     path = Path(path)
@@ -571,9 +581,8 @@ def get(name: str, **params: Any) -> Universe:
     """A universe by name with parameter overrides (``get("paper-2var-connected", flip=0.1)``),
     or from a universe file (``get("./my-world.toml", flip=0.1)``), named by its absolute path."""
     if is_file_name(name):
-        path = Path(name).expanduser().resolve()
-        u = load_file(path, **params)
-        u.name = str(path)
+        u = load_file(absolute_spec(name), **params)
+        u.name = absolute_spec(name)
         return u
     if name not in _files():
         raise InputError(f"unknown universe {name!r}; expected one of: {', '.join(_files())}, "
