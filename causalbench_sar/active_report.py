@@ -15,6 +15,13 @@ paired: one resample draws the same replicates for every strategy of a universe,
 the same stream of objects for all of them (``active``), so the ratio to ``random`` is the ratio of
 two numbers computed on the same datasets. The per-dataset mean's own interval is ``stats.bca_interval``
 and the curves' bands ``stats.mean_interval``.
+
+Which interval to trust. Mean SHD 0 holds only when every dataset is at SHD 0, so the mean-curve
+pushes to SHD 0 are the largest of the datasets' own values (from which each stays at 0), and a
+resample of datasets can never exceed the largest value it resamples: the bootstrap's upper bound
+of a maximum sits at the observed value and understates the uncertainty (its interval is too
+short above). The per-dataset mean is an average, for which the bootstrap holds its level; its
+ratio to random is the one to read for "how many pushes does choosing save".
 """
 from __future__ import annotations
 
@@ -36,7 +43,9 @@ TOL = 0.05
 N_BOOT = 2000
 BELIEFS = {"belief_error": "digital mind (Beta(1, 1) on MAP parents)",
            "belief_error_bayes": "posterior predictive"}
-CURVES = {"shd": "SHD of the MAP graph", "shd_target": "SHD into movability", **{k: f"belief error, {v}" for k, v in BELIEFS.items()}}
+CURVES = {"shd": "SHD of the MAP graph", "shd_target": "SHD into movability",
+          "belief_error": "belief error (digital mind)", "belief_error_bayes": "belief error (posterior predictive)"}
+DASHES = ("-", "--", ":", "-.")
 
 
 def first_from(ok: np.ndarray) -> np.ndarray:
@@ -166,8 +175,8 @@ def curves_figure(part: pd.DataFrame, title: str) -> Figure:
     over datasets (``stats.mean_interval``; SHD bounded by the pairs, errors by [0, 1])."""
     strategies = list(dict.fromkeys(part["learner"]))
     colours = dict(zip(strategies, sns.color_palette("colorblind", len(strategies))))
-    fig = Figure(figsize=(4.6 * len(CURVES), 3.4))
-    axes = fig.subplots(1, len(CURVES), squeeze=False)[0]
+    fig = Figure(figsize=(9.6, 6.6))
+    axes = fig.subplots(2, 2).ravel()
     top = max(float(part["shd"].max()), 1.0)
     for ax, (metric, name) in zip(axes, CURVES.items()):
         bounds = (0.0, top) if metric.startswith("shd") else (0.0, 1.0)
@@ -175,12 +184,13 @@ def curves_figure(part: pd.DataFrame, title: str) -> Figure:
             M = matrix(part[part["learner"] == s], metric)
             ci = np.array([stats.mean_interval(M[:, t], bounds=bounds, n_boot=500)[1:] for t in range(M.shape[1])])
             ts = np.arange(M.shape[1])
-            ax.plot(ts, M.mean(0), color=colours[s], label=s, lw=1.4)
+            ax.plot(ts, M.mean(0), color=colours[s], label=s, lw=1.4, ls=DASHES[strategies.index(s) % len(DASHES)])
             ax.fill_between(ts, ci[:, 0], ci[:, 1], color=colours[s], alpha=0.2, lw=0)
         if not metric.startswith("shd"):
             ax.axhline(TOL, color="grey", ls=":", lw=1)
-        ax.set(xlabel="pushes", ylabel=name, title=title if metric == "shd" else "")
+        ax.set(xlabel="pushes", ylabel=name)
     axes[0].legend(frameon=False, fontsize=8)
+    fig.suptitle(title)
     fig.tight_layout()
     return fig
 
