@@ -155,8 +155,6 @@ def test_run_resumes_and_does_not_depend_on_the_backend(tmp_path):
     with pytest.raises(InputError, match="different run"):
         active.run(active.ActiveSpec(universes=[("sar-xor-imbalanced", {})], strategies=["random"], pushes=12,
                                      datasets=3, pool=5), tmp_path / "a")
-    index = active_report.write_report(tmp_path / "a", tmp_path / "report")
-    assert "ratio to random" in index.read_text()
 
 
 @pytest.mark.parametrize("kwargs,message", [
@@ -203,3 +201,14 @@ def test_imbalanced_universes_take_a_feature_probability():
     assert json.loads(json.dumps(u.params)) == {"flip": 0.0, "p_texture": 0.1, "p_shape": 0.5}
     with pytest.raises(InputError, match=r"\.p: expected a probability"):
         universes.get("sar-xor-imbalanced", p_texture=1.5)
+
+
+def test_cli_active_prints_json_and_writes_the_report(tmp_path):
+    from support import run_cli
+
+    res = run_cli("active", "-u", "sar-xor-imbalanced", "-s", "random,balanced", "--pushes", "6", "--datasets", "2",
+                  "--pool", "4", "--backend", "serial", "--run-dir", str(tmp_path / "run"), "--json")
+    assert res.returncode == 0, res.stderr
+    result = pd.DataFrame(json.loads(res.stdout))
+    assert set(result["strategy"]) == {"random", "balanced"} and set(result["datasets"]) == {2}
+    assert "ratio to random" in (tmp_path / "run" / "report" / "index.html").read_text()
