@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from functools import lru_cache
@@ -49,7 +48,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import gammaln
 
-from . import data, executor, metrics, runs, stats, universes
+from . import data, executor, metrics, runs, universes
 from .errors import InputError
 
 BLOCK = 64
@@ -159,7 +158,8 @@ class Posterior:
         for f in self.target_families:
             n = self._counts(f)
             q = len(n)
-            table[f] = ((n[:, 1] + self.ess / (2 * q)) / (n.sum(axis=1) + self.ess / q))[self.codes[self.families[f]][0]]
+            per_parent = (n[:, 1] + self.ess / (2 * q)) / (n.sum(axis=1) + self.ess / q)
+            table[f] = per_parent[self.codes[self.families[f]][0]]
         return np.array([table[f] for f in self.family_of[:, self.target]])
 
     def info_gain(self) -> np.ndarray:
@@ -169,7 +169,8 @@ class Posterior:
         the marginal likelihood by its predictive) and P(m | c, D) = sum_G P(G | D) P(m | c, D, G)."""
         post = np.exp(self.log_posterior())
         gain = entropy(post)
-        for p in (self.predictive(), 1.0 - self.predictive()):
+        moves = self.predictive()
+        for p in (moves, 1.0 - moves):
             joint = post[:, None] * p
             mass = joint.sum(axis=0)
             gain = gain - mass * entropy(joint / mass, axis=0)

@@ -134,7 +134,8 @@ def test_run_task_is_a_pure_function_and_strategies_share_the_objects():
     rows = active.run_task(task)
     assert rows == active.run_task(task)
     assert [r["n"] for r in rows] == list(range(26))
-    assert rows[0]["shd"] == 2 and rows[0]["belief_error"] == pytest.approx(np.mean(np.abs(0.5 - np.array([0, 0, 0, 1]))))
+    assert rows[0]["shd"] == 2  # no push yet: the empty graph
+    assert rows[0]["belief_error"] == pytest.approx(np.mean(np.abs(0.5 - np.array([0, 0, 0, 1]))))
     other = active.run_task(active.Task(*[getattr(task, f) if f != "strategy" else "random"
                                            for f in task.__dataclass_fields__]))
     assert rows[0]["seed"] == other[0]["seed"]
