@@ -235,7 +235,47 @@ def test_missing_description_and_bad_toml(tmp_path):
 
 def test_shipped_files_all_validate():
     for path in universes.universe_dir().glob("*.toml"):
-        assert universes.load_file(path).name
+        assert universes.validate_file(path).name  # every field checked, and a sample drawn
+
+
+def test_a_misspelt_field_is_named_not_ignored(tmp_path):
+    path = tmp_path / "typo.toml"
+    path.write_text('name = "t"\ndescription = "x"\n[[variables]]\nname = "a"\nkind = "binary"\n'
+                    '[[variables]]\nname = "b"\nkind = "binary"\nmechansim = { kind = "copy", parents = ["a"] }\n')
+    with pytest.raises(InputError, match=r"variables\[1\]\.mechansim: not a field of a variable"):
+        universes.load_file(path)
+
+
+def test_parse_do_reads_numbers_once_each():
+    assert universes.parse_do("shape=1, texture=0") == {"shape": 1.0, "texture": 0.0}
+    for text, message in [("shape=1,shape=0", "set twice"), ("shape=x", "expected a number"),
+                          ("shape=-inf", "finite"), ("shape", "expected key=value")]:
+        with pytest.raises(InputError, match=message):
+            universes.parse_do(text)
+    with pytest.raises(InputError, match="finite"):  # the Python API checks too
+        universes.get("paper-3var-one-parent").sample(3, 0, do={"shape": float("nan")})
+
+
+def test_a_universe_file_is_found_by_its_absolute_name(tmp_path, monkeypatch):
+    (tmp_path / "w.toml").write_text('name = "w"\ndescription = "x"\n[params]\np = 0.5\n[[variables]]\n'
+                                     'name = "a"\nkind = "binary"\np = "$p"\n')
+    monkeypatch.chdir(tmp_path)
+    assert universes.absolute_spec("./w.toml:p=0.2") == f"{tmp_path / 'w.toml'}:p=0.2"
+    assert universes.absolute_spec("paper-2var-connected:flip=0.1") == "paper-2var-connected:flip=0.1"
+    u = universes.from_spec("w.toml:p=0.2")
+    assert u.name == str(tmp_path / "w.toml") and u.params == {"p": 0.2}
+    monkeypatch.chdir("/")
+    assert universes.get(u.name, p=0.2).sample(5, 1).equals(u.sample(5, 1))
+
+
+def test_sizes_are_checked_before_allocating(monkeypatch):
+    u = universes.get("paper-2var-connected")
+    monkeypatch.setattr(data, "memory_limit", lambda: 64 * 1000)  # room for 1000 rows of 2 variables
+    assert len(u.sample(1000, 0)) == 1000
+    with pytest.raises(InputError, match="1001 rows x 2 variables need about .* ask for at most 1000 rows"):
+        u.sample(1001, 0)
+    with pytest.raises(InputError, match="nodes must be an integer in 2..10000"):
+        universes.get("paper-scaling", nodes=10_001)
 
 
 def test_hidden_confounders_are_the_hidden_common_causes_of_observed_variables():
