@@ -1,4 +1,8 @@
-"""The one exception type for bad input: the CLI prints its message as one line and exits 2."""
+"""The one exception type for bad input: the CLI prints its message as one line and exits 2.
+
+Any other exception reaching the CLI's boundary (``cli.main``) is a bug: one line that says so,
+exit 1; ``causalbench --debug ...`` prints its traceback.
+"""
 
 
 class InputError(ValueError):
