@@ -655,7 +655,8 @@ def peers(out_dir: Path = typer.Option(Path("runs/peers/report"), "--out", help=
 
 
 @app.command()
-def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u", help="U[,U...], each NAME[:k=v,...]."),
+def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u",
+                                         help="U[,U...], each NAME[:k=v,...] or a universe file FILE.toml[:k=v,...]."),
            strategy: str = typer.Option("random,balanced,uncertainty,info-gain", "--strategy", "-s",
                                         help="S[,S...]: random, balanced, uncertainty, info-gain."),
            pushes: int = typer.Option(200, "--pushes", help="Pushes per dataset."),
