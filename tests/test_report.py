@@ -1,5 +1,6 @@
-"""Reports: every section, embedded and written figures, baseline statements, escaping, the
-comparison with the paper, determinism, and a report of a tiny real sweep."""
+"""Reports: every section, embedded and written figures, the key findings, learners against
+baselines, legends and colorbars, escaping, the comparison with the paper, the visible word count,
+determinism, and a report of a tiny real sweep."""
 from __future__ import annotations
 
 import base64
@@ -14,6 +15,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from causalbench_sar import learners, metrics, report, runs, sweep, universes
+from causalbench_sar.report import figures
 from causalbench_sar.errors import InputError
 
 UNIVERSES = ("paper-2var-independent", "paper-3var-one-parent")
@@ -21,9 +23,10 @@ LEARNERS = ("empty", "random", "notears-lasso")
 NS = range(1, 6)
 REPS = 3
 N1_ERROR = "InputError: X: 1 row(s); at least 2 are needed <&>"
-SECTIONS = ("Run", "SHD and precision against samples", "Baselines: empty and random",
-            "Artefact checks: sortability", "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
-            "Runtime, convergence and errors", "Run metadata")
+SECTIONS = ("Key findings", "How to read this report", "Learners against baselines", "SHD and precision against samples",
+            "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
+            "Artefact checks: sortability", "Runtime, convergence and errors", "Run metadata")
+FIGURES = len(UNIVERSES) + 4  # curves per universe, baselines, paper view, targets, runtime
 
 
 def _row(universe: str, params: dict, learner: str, n: int, rep: int) -> dict:
@@ -140,7 +143,7 @@ def test_every_section_is_there_and_every_figure_is_embedded_and_written(curve_r
     assert headings == list(SECTIONS)
     images = embedded(text)
     files = sorted(index.parent.glob("*.png"))
-    assert len(images) == len(files) == len(UNIVERSES) + 3  # curves per universe, paper view, targets, runtime
+    assert len(images) == len(files) == FIGURES
     assert sorted(images) == sorted(f.read_bytes() for f in files)
     assert all(png.startswith(b"\x89PNG\r\n\x1a\n") for png in images)
 
@@ -174,21 +177,37 @@ def _means(metric: str, universe: str) -> pd.DataFrame:
     return df.groupby(["learner", "n"])[metric].mean().unstack("learner")
 
 
-def test_statement_where_a_learner_loses_to_the_empty_graph(curve_report):
+def _baseline_row(table: pd.DataFrame, universe: str, learner: str, baseline: str, metric: str) -> pd.Series:
+    mine = table[(table["universe"] == universe) & (table["learner"] == learner) & (table["baseline"] == baseline)
+                 & (table["metric"] == metric)]
+    assert len(mine) == 1
+    return mine.iloc[0]
+
+
+def test_where_a_learner_loses_to_the_empty_graph_is_tabulated(curve_report):
     _, text = curve_report
     means = _means("precision", "paper-2var-independent")
     worse = means.index[means["notears-lasso"] < means["empty"]].tolist()
     tied = means.index[np.isclose(means["notears-lasso"], means["empty"])].tolist()
     assert worse == [2, 3] and tied == [4, 5]  # the made-up data do what they say
-    sentence = ("notears-lasso does not beat the empty graph (empty) on precision at n = 2–5 in "
-                "paper-2var-independent: worse at n = 2–3; tied at n = 4–5")
-    assert sentence in text
+    summary = report.summary_table(pd.DataFrame(curve_rows()), report.SUMMARY_METRICS)
+    verdicts = report.baseline_verdicts(summary, ["shd", "precision"])
+    row = _baseline_row(report.baseline_table(verdicts), "paper-2var-independent", "notears-lasso", "empty",
+                        "precision")
+    assert (row["beats"], row["ties"], row["worse"], row["worse at n"], row["tied at n"]) == (0, 2, 2, "2–3", "4–5")
+    assert "<td>2–3</td><td>4–5</td>" in text  # in the collapsed per-baseline table
+    # against every baseline at once: worse than one (empty) at n = 2-3, tied with the best after
+    every = report.versus_every_baseline(verdicts).set_index(["U", "L", "metric"])
+    cell = every.loc[("paper-2var-independent", "notears-lasso", "precision")]
+    assert (cell["beats"], cell["ties"], cell["worse"], cell["compared"]) == (0, 2, 2, 4)
+    assert cell["worst baseline"] in {"empty", "random"}
 
 
 def test_both_random_baselines_are_labelled_for_what_they_know(curve_report):
     _, text = curve_report
-    assert report.esc(f"random is {report.BASELINES['random']}") in text
-    assert report.esc(f"random-true-density is {report.BASELINES['random-true-density']}") in text
+    assert f"<dt>random</dt><dd>{report.esc(report.BASELINES['random'])}</dd>" in text
+    assert "random-true-density" in report.BASELINES and report.esc(report.BASELINES["random-true-density"]) not in text
+    # (the made-up run has no random-true-density: only the baselines in the run are explained)
     assert "whatever the truth" in report.BASELINES["random"]
     assert "knows the true edge count" in report.BASELINES["random-true-density"]
 
@@ -196,7 +215,7 @@ def test_both_random_baselines_are_labelled_for_what_they_know(curve_report):
 def test_points_with_failed_fits_are_marked_and_left_out(curve_report):
     _, text = curve_report
     # every n = 1 fit of the made-up rows fails: 0 of 3 datasets there
-    assert "<h3>Points with failed fits</h3>" in text
+    assert "<summary>Points with failed fits (6 curves)</summary>" in text
     assert report.esc("notears-lasso in paper-2var-independent: datasets fitted n = 1: 0 of 3. Drawn hollow "
                       "and left out of first n and stable n: n = 1.") in text
     assert report.esc(report.LEFT_OUT) in text and report.esc("n = 1 (0 of 3 datasets fitted)") in text
@@ -211,9 +230,11 @@ def test_findings_follow_the_data():
     for col in ("shd", "precision"):
         rows.loc[lasso & (rows["universe"] == "paper-3var-one-parent"), col] = 0.0 if col == "shd" else 1.0
     summary = report.summary_table(rows, ("shd", "precision"))
-    lines = report.baseline_findings(summary, ["shd", "precision"])
-    mine = [s for s in lines if s.startswith("notears-lasso") and "paper-3var-one-parent" in s and "(empty)" in s]
-    assert len(mine) == 1 and "on precision at n = 2–5" in mine[0] and "tied at n = 2–5" in mine[0]
+    table = report.baseline_table(report.baseline_verdicts(summary, ["shd", "precision"]))
+    precision = _baseline_row(table, "paper-3var-one-parent", "notears-lasso", "empty", "precision")
+    assert (precision["beats"], precision["ties"], precision["tied at n"]) == (0, 4, "2–5")
+    shd = _baseline_row(table, "paper-3var-one-parent", "notears-lasso", "empty", "shd")
+    assert (shd["beats"], shd["worse at n"], shd["tied at n"]) == (4, "–", "–")
     assert rows.loc[empty, "precision"].dropna().eq(1).all()
 
 
@@ -255,13 +276,13 @@ def test_sortability_is_summarised_per_universe_and_warns_above_0_9(tmp_path):
 
 def test_the_header_says_whether_the_learners_saw_raw_or_standardised_data(curve_report, tmp_path):
     _, text = curve_report
-    first = re.search(r"<h2>Run</h2><ul><li>(.*?)</li>", text).group(1)
+    first = re.search(r"<h2>How to read this report</h2><p>(.*?)</p>", text).group(1)
     assert first.startswith("Data: raw (unstandardised) data")
     rows = _with_sortability(curve_rows(), {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.94},
                              {"paper-2var-independent": np.nan, "paper-3var-one-parent": 0.6})
     run = write_run(tmp_path / "std", "curve", rows, standardize=True)
     text = report.write_report(run, tmp_path / "out").read_text()
-    assert re.search(r"<h2>Run</h2><ul><li>(.*?)</li>", text).group(1).startswith("Data: standardised")
+    assert re.search(r"<h2>How to read this report</h2><p>(.*?)</p>", text).group(1).startswith("Data: standardised")
     assert "The learners saw standardised data (every variance 1), so they could not use it." in text
     write_run(tmp_path / "both" / "raw", "curve", curve_rows())
     write_run(tmp_path / "both" / "std", "curve", curve_rows(), standardize=True)
@@ -285,11 +306,11 @@ def test_learners_are_compared_with_sortnregress(tmp_path):
     rows = _sortnregress_truth(curve_rows())
     summary = report.summary_table(pd.DataFrame(rows), ("shd", "precision"))
     assert report.learner_order(summary)[-1] == "sortnregress"  # drawn with the baselines
-    lines = report.baseline_findings(summary, ["shd"])
-    assert (f"notears-lasso does not beat {report.BASELINES['sortnregress']} (sortnregress) on shd at n = 2–5 "
-            "in paper-3var-one-parent: worse at n = 2–3; tied at n = 4–5") in " ".join(lines)
+    table = report.baseline_table(report.baseline_verdicts(summary, ["shd"]))
+    row = _baseline_row(table, "paper-3var-one-parent", "notears-lasso", "sortnregress", "shd")
+    assert (row["worse at n"], row["tied at n"]) == ("2–3", "4–5")
     text = report.write_report(write_run(tmp_path / "run", "curve", rows), tmp_path / "out").read_text()
-    assert "sortnregress run beside the learners" in text and "exploits var-sortability" in text
+    assert "(sortnregress run beside the learners here)" in text and "exploits var-sortability" in text
 
 
 def test_the_sortnregress_artefact_columns_of_a_sweep_become_its_curve():
@@ -328,7 +349,8 @@ def test_runtime_table_counts_failures_and_non_convergence(curve_report):
         cells = (f'<td>{learner}</td><td class="num">{len(mine)}</td><td class="num">{failed}</td>'
                  f'<td class="num">{not_conv}</td><td class="num">{raised}</td><td class="num">{median:.4f}</td>')
         assert cells in text
-    assert "<h3>Errors</h3>" in text
+    failed = sum(r["error"] != "" for r in curve_rows())
+    assert f"<summary>Errors ({failed} failed fits)</summary>" in text
 
 
 def test_metadata_shows_the_manifest(curve_run, curve_report):
@@ -386,21 +408,22 @@ def test_paper_verdicts_say_where_the_empty_graph_meets_the_claim_too(tmp_path):
     paper = {**report.paper_dict(report.PAPER_DISCOVERY), "stable_n": {2: 4}, "stable_precision": {2: 1.0},
              "stable_shd": {}}
     table = report.paper_comparison(summary, found.scale, found.curves, paper).set_index(["claim", "where"])
-    fig8 = table.loc[("first n with mean precision >= 0.75, 2 variables", "scale: paper-scaling nodes=2")]
+    fig8 = table.loc[("first n with mean paper_precision >= 0.75, 2 variables", "scale: paper-scaling nodes=2")]
     assert fig8["verdict"] == ("agrees, but the empty graph also reaches paper_precision >= 0.75 at n = 1 here: "
                                "the claim does not show learning")
     assert fig8[report.EMPTY_COLUMN].startswith("1 [1, ") and fig8[report.EMPTY_COLUMN].endswith(": agrees")
     # nodes = 3: the run has no empty graph there, so nothing is said of it
-    three = table.loc[("first n with mean precision >= 0.75, 3 variables", "scale: paper-scaling nodes=3")]
+    three = table.loc[("first n with mean paper_precision >= 0.75, 3 variables", "scale: paper-scaling nodes=3")]
     assert "empty graph" not in three["verdict"] and three[report.EMPTY_COLUMN] == "not in this run"
     # at n = 4 notears-lasso finds the truth of the independent world: precision 1, as the empty graph
     value = table.loc[("paper_precision at the stable point, 2 variables", "paper-2var-independent (notears-lasso)")]
     assert value["verdict"] == ("agrees, but the empty graph also scores 1 here: the claim does not show learning")
     # where ours differs, the empty graph's agreement changes nothing
-    first = table.loc[("first n with mean precision >= 0.75, 2 variables", "paper-2var-independent")]
+    first = table.loc[("first n with mean paper_precision >= 0.75, 2 variables", "paper-2var-independent")]
     assert first["verdict"].startswith("differs") and first[report.EMPTY_COLUMN].startswith("2: differs")
     text = report.write_report(root, tmp_path / "out", paper=paper).read_text()
-    assert re.search(r"comparisons: \d+ agree with the paper \(2 of them met by the empty graph too", text)
+    assert re.search(r"Against the paper \(Section IV.C\): \d+ of \d+ claims met \(2 of them by the empty graph too",
+                     text)
     # ten datasets that all score (1 + 2/9) / 2 have a std of 1.2e-16 by rounding, not 0: that is
     # no variability, so the empty graph does not meet "more variable with 3 variables"
     ten = [{**r, "replicate": rep, "cell": r["cell"].replace("replicate=0", f"replicate={rep}")}
@@ -452,6 +475,98 @@ def test_paper_mode_can_be_forced_and_checked(curve_run, tmp_path):
     assert "Against the paper" in text
     with pytest.raises(InputError, match="paper: missing"):
         report.write_report(curve_run, tmp_path / "q", paper={"learner": "x"})
+
+
+# -- the first screen, the word count, legends and colorbars ----------------------------------
+
+def test_report_opens_with_at_most_ten_key_findings(repro_report):
+    _, text = repro_report
+    body = text[text.index("<body>"):]
+    assert body.index('<section id="key-findings"') < body.index("<nav>")  # above the contents
+    lead = re.search(r'<section id="key-findings".*?</section>', text).group(0)
+    lines = re.findall(r"<li>(.*?)</li>", lead)
+    assert 3 <= len(lines) <= report.MAX_FINDINGS == 10
+    failed = sum(r["error"] != "" for r in curve_rows())
+    assert lines[0].startswith(f"{len(curve_rows()) + len(scale_rows()):,} fits ({failed} failed): 1 learner and "
+                               "2 baselines on 2 universes, n = 1–5, 3 datasets per n; Fig 8 over nodes = 2–3")
+    assert any(x.startswith("Against the paper (Section IV.C): ") for x in lines)
+    assert any(x.startswith("notears-lasso beats every baseline at most sampled n in ") for x in lines)
+    assert any(x.startswith("Failed fits: ") and "notears-lasso 6 (n = 1)" in x for x in lines)
+
+
+def test_visible_words_leave_out_closed_details_scripts_and_styles():
+    page = ("<html><head><title>a b</title><style>p{}</style></head><body><h1>one two</h1>"
+            "<details><summary>three four</summary><p>hidden words here</p><details><summary>inner</summary>"
+            "</details></details><details open><summary>five</summary>six</details><script>var x = 1;</script>"
+            "<img src=\"data:,\" alt=\"not seen\"><p>seven &amp; eight</p></body></html>")
+    assert report.visible_words(page) == ["one", "two", "three", "four", "five", "six", "seven", "&", "eight"]
+
+
+def test_reproduction_report_stays_under_2500_visible_words(repro_report):
+    _, text = repro_report
+    words = report.visible_words(text)
+    opened = report.visible_words(text.replace("<details>", "<details open>"))
+    assert 300 < len(words) < 2500
+    assert len(opened) > 2 * len(words)  # the long tables and the metadata sit collapsed
+    assert text.count("<details>") >= 8
+    for metric in ("shd", "precision", "shd_skeleton", "paper_precision"):  # each explained once
+        assert text.count(report.esc(report.METRIC_WHAT[metric])) == 1
+
+
+def test_each_fig8_row_names_the_target_it_tests(tmp_path):
+    root = tmp_path / "discovery"
+    write_run(root / "curves", "curve", curve_rows())
+    write_run(root / "fig8", "scale", scale_rows(),
+              {"scale": {"param": "nodes", "target": ["paper_precision>=0.75", "paper_precision>=0.9"]}})
+    runs.write_manifest(root, {"kind": "reproduce-discovery"})
+    found = report.collect(root)
+    summary = report.summary_table(found.curves, report.SUMMARY_METRICS)
+    paper = report.paper_dict(report.PAPER_DISCOVERY)
+    table = report.paper_comparison(summary, found.scale, found.curves, paper)
+    fig8 = table[table["where"].str.startswith("scale")]
+    assert len(fig8) == 4 and {c.split(", ")[0][-4:] for c in fig8["claim"]} == {"0.75", "0.90"}
+    for claim, ours in zip(fig8["claim"], fig8["ours"]):
+        assert re.search(r"\((paper_precision >= 0\.\d+)\)", ours).group(1) in claim
+    # Fig 8's legend names, in every panel, the target of the paper's text and of its script
+    labels = [x.get_text() for x in figures.scale_figure(found.scale, 8.0, paper).legends[0].get_texts()]
+    assert "paper's stated n (text: >= 0.75; its script: >= 0.90)" in labels
+    assert not any("precision >= 0.75" in x for x in labels)
+
+
+def test_every_mark_has_a_legend_entry_and_colours_have_a_colorbar():
+    summary = report.summary_table(pd.DataFrame(curve_rows()), report.SUMMARY_METRICS)
+    labels = [x.get_text() for x in
+              figures.curves_figure(summary, "paper-3var-one-parent", ["shd", "precision"]).legends[0].get_texts()]
+    assert set(LEARNERS) <= set(labels)
+    assert any(x.startswith("x: a fit failed") for x in labels) and any(x.startswith("hollow: ") for x in labels)
+    # samples to target: a colorbar per panel, and the stable panel coloured by the plateau itself
+    _, panels = report.targets_tables(summary, [report.TARGET], ["shd"])
+    fig = figures.targets_figure(panels)
+    bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    heat = [ax for ax in fig.axes if ax.get_label() != "<colorbar>" and ax.get_visible()]
+    assert len(bars) == len(heat) == len(panels) == 2
+    assert bars[1].get_ylabel() == "colour: plateau shd (lower is better)"
+    plateau = panels[1][2].to_numpy(dtype=float)
+    drawn = np.ma.filled(heat[1].collections[0].get_array(), np.nan).reshape(plateau.shape)
+    shown = ~np.isnan(drawn)
+    assert shown.any() and np.allclose(drawn[shown], plateau[shown])
+    empty = panels[1][2].loc["empty"]  # stable at once in both worlds, at SHD 0 and at the wrong SHD 1
+    assert list(panels[1][1].loc["empty"]) == [2, 2] and list(empty) == [0, 1]
+    # learners against baselines: one colorbar for the beats/ties/worse heatmaps
+    grid = pd.DataFrame([[0.5]], index=["notears-lasso"], columns=["shd"])
+    fig = figures.verdicts_figure([("u", grid, pd.DataFrame([["3/1/0"]], index=grid.index, columns=grid.columns))])
+    assert [ax.get_ylabel() for ax in fig.axes if ax.get_label() == "<colorbar>"] == [
+        "(n beaten - n worse) / n compared"]
+
+
+def test_twin_view_keeps_shd_1_off_the_precision_1_line_and_marks_the_empty_graph():
+    summary = report.summary_table(pd.DataFrame(curve_rows()), report.SUMMARY_METRICS)
+    fig = figures.twin_figure(summary, ["paper-3var-one-parent"], "notears-lasso", "shd", "precision")
+    left = fig.axes[0]
+    assert left.get_ylim()[1] >= 1.25  # the empty graph's SHD 1 sits below the top, where precision 1 is
+    marks = {line.get_label(): line.get_marker() for ax in fig.axes for line in ax.get_lines()}
+    assert marks["empty: shd"] == marks["empty: precision"] == "s"
+    assert (marks["notears-lasso: shd"], marks["notears-lasso: precision"]) == ("o", "^")
 
 
 # -- helpers, extra sections, determinism, bad input -----------------------------------------
@@ -512,6 +627,6 @@ def test_report_of_a_tiny_real_sweep(tmp_path):
     index = report.write_report(tmp_path / "run", tmp_path / "out")
     text = index.read_text(encoding="utf-8")
     assert re.findall(r"<h2>(.*?)</h2>", text) == list(SECTIONS)
-    assert len(embedded(text)) == len(list(index.parent.glob("*.png"))) == len(UNIVERSES) + 3
-    assert f"Learners: {main}, empty, random" in text
+    assert len(embedded(text)) == len(list(index.parent.glob("*.png"))) == FIGURES
+    assert f"Learners, then baselines: {main}, empty, random." in text
     assert json.dumps(int(rows["n"].max())) in text

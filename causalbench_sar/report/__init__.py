@@ -1,6 +1,7 @@
-"""HTML/PNG reports of a run: the key findings first, then curves with CI bands, learners against
-baselines, the artefact checks (sortability), the paper's twin-axis view, samples to target, the
-variable-count plot (Fig 8), the comparison with the paper, runtime and metadata.
+"""HTML/PNG reports of a run: the key findings first (at most ten lines), one explanation of the
+terms, then learners against baselines, curves with CI bands, the paper's twin-axis view, samples
+to target, the variable-count plot (Fig 8), the comparison with the paper, the artefact checks
+(sortability), runtime and metadata; long tables and the metadata sit in collapsed sections.
 
 A report is one ``index.html`` that opens offline: every figure is a PNG written next to it and
 also embedded as a base64 data URI, the CSS is inline, and every piece of text is HTML-escaped.
@@ -10,26 +11,32 @@ replicates and a 95% CI, ``stats.mean_interval``), ``sweep.first_reaching`` and 
 (samples-to-target and stable points) and ``sweep.samples_to_target`` (Fig 8). "Beats" compares
 means: a higher (or lower, by ``metrics.BETTER``) mean than the baseline's at the same n.
 
-Modules, by concern: ``page`` (the HTML template, shared with the RL report), ``labels`` (names,
-baselines, metric groups), ``reading`` (a run's rows and summaries), ``figures``, ``tables``
-(findings, samples to target), ``paper`` (the paper's numbers beside ours) and ``sections``
-(the sections and ``write_report``). The names below are the package's interface.
+Modules, by concern: ``page`` (the HTML template, shared with the RL report, and the count of
+visible words), ``labels`` (names, baselines, metric groups), ``reading`` (a run's rows and
+summaries), ``tables`` (learners against baselines, samples to target), ``figures``, ``paper``
+(the paper's numbers beside ours), ``findings`` (the key findings and the one explanation of
+the terms) and ``sections`` (the sections and ``write_report``). The names below are the
+package's interface.
 """
 from __future__ import annotations
 
-from .labels import (BASELINE_STYLE, BASELINES, CURVE_METRICS, PAPER_FIGURES, SORTABILITY, SORTABILITY_WARN,
-                     SUMMARY_METRICS, is_baseline, label, learner_order)
-from .page import CSS, DPI, STYLE, esc, figure, fmt, img, page, paragraphs, png_uri, ranges, slug, table
+from .findings import CI_NOTE, MAX_FINDINGS, key_findings, reading_guide
+from .labels import (BASELINE_STYLE, BASELINES, CURVE_METRICS, METRIC_WHAT, PAPER_FIGURES, SORTABILITY,
+                     SORTABILITY_WARN, SUMMARY_METRICS, is_baseline, label, learner_order)
+from .page import (CSS, DPI, STYLE, details, esc, figure, fmt, img, page, paragraphs, png_uri, ranges, slug, table,
+                   visible_words)
 from .paper import EMPTY_COLUMN, PAPER_DISCOVERY, STABLE_SLACK, paper_comparison, paper_dict
 from .reading import (Runs, collect, scale_table, sortability_table, sortability_warnings, sortnregress_rows,
                       standardization, summary_table)
 from .sections import write_report
-from .tables import EMPTY_WHY, LEFT_OUT, STABLE_TOL, TARGET, baseline_findings, empty_notes, left_out, targets_tables
+from .tables import (EMPTY_WHY, LEFT_OUT, STABLE_TOL, TARGET, baseline_table, baseline_verdicts, empty_notes,
+                     left_out, targets_tables, versus_every_baseline)
 
-__all__ = ["BASELINES", "BASELINE_STYLE", "CSS", "CURVE_METRICS", "DPI", "EMPTY_COLUMN", "EMPTY_WHY", "LEFT_OUT",
-           "PAPER_DISCOVERY", "PAPER_FIGURES", "Runs", "SORTABILITY", "SORTABILITY_WARN", "STABLE_SLACK",
-           "STABLE_TOL", "STYLE", "SUMMARY_METRICS", "TARGET", "baseline_findings", "collect", "empty_notes", "esc",
-           "figure", "fmt", "img", "is_baseline", "label", "learner_order", "left_out", "page", "paper_comparison",
-           "paper_dict", "paragraphs", "png_uri", "ranges", "scale_table", "slug", "sortability_table",
+__all__ = ["BASELINES", "BASELINE_STYLE", "CI_NOTE", "CSS", "CURVE_METRICS", "DPI", "EMPTY_COLUMN", "EMPTY_WHY",
+           "LEFT_OUT", "MAX_FINDINGS", "METRIC_WHAT", "PAPER_DISCOVERY", "PAPER_FIGURES", "Runs", "SORTABILITY",
+           "SORTABILITY_WARN", "STABLE_SLACK", "STABLE_TOL", "STYLE", "SUMMARY_METRICS", "TARGET", "baseline_table",
+           "baseline_verdicts", "collect", "details", "empty_notes", "esc", "figure", "fmt", "img", "is_baseline",
+           "key_findings", "label", "learner_order", "left_out", "page", "paper_comparison", "paper_dict",
+           "paragraphs", "png_uri", "ranges", "reading_guide", "scale_table", "slug", "sortability_table",
            "sortability_warnings", "sortnregress_rows", "standardization", "summary_table", "table",
-           "targets_tables", "write_report"]
+           "targets_tables", "versus_every_baseline", "visible_words", "write_report"]

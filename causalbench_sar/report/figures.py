@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import seaborn as sns
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from .. import metrics, sweep
@@ -17,60 +18,90 @@ from .labels import BASELINE_STYLE, curve_of, is_baseline, label_by, learner_ord
 from .page import fmt, style
 
 
-def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False,
-          min_success: int | None = None) -> None:
+FAILED_MARK = dict(ls="", marker="x", ms=4, color="0.15")
+HOLLOW_MARK = dict(ls="", marker="o", ms=6, mfc="white", mec="0.15", mew=1.3)
+"""The marks of points with failed fits (a cross) and of points left out of first n and stable n
+(hollow), drawn in the curve's colour and named once in each figure's legend."""
+
+BETTER_WORD = {"higher": "higher is better", "lower": "lower is better", "neither": "closer to the truth is better"}
+
+
+def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False, marker: str = "o",
+          min_success: int | None = None) -> set[str]:
     """One curve: its mean line with its CI band (a baseline: the line alone). Points resting on
     fewer successful datasets than ``min_success`` (default: all) are drawn hollow, and every
-    point with a failed dataset also gets a cross."""
+    point with a failed dataset also gets a cross. Returns the marks drawn ("hollow", "failed")."""
     line = BASELINE_STYLE.get(label.split(" ")[0], (None, ":"))[1]
     kw = dict(ls=line, lw=1.6) if dashed else dict(ls="-", lw=1.8)
-    ax.plot(curve["n"], curve["mean"], color=colour, label=label, marker="" if dashed else "o", ms=3, **kw)
+    ax.plot(curve["n"], curve["mean"], color=colour, label=label, marker="" if dashed else marker, ms=3, **kw)
     if not dashed:
         ax.fill_between(curve["n"], curve["ci_low"], curve["ci_high"], color=colour, alpha=0.15, lw=0)
+    marks = set()
     if "successes" in curve.columns and len(curve):
         low = curve[~sweep.eligible(curve, min_success)]
-        ax.plot(low["n"], low["mean"], ls="", marker="o", ms=6, mfc="white", mec=colour, mew=1.3)
+        ax.plot(low["n"], low["mean"], **{**HOLLOW_MARK, "mec": colour})
         failed = curve[curve["successes"] < curve["datasets"]]
-        ax.plot(failed["n"], failed["mean"], ls="", marker="x", ms=4, color=colour)
+        ax.plot(failed["n"], failed["mean"], **{**FAILED_MARK, "color": colour})
+        lost = failed[failed["mean"].isna()]  # no fit at all: no mean to draw, so a cross at the bottom
+        if len(lost):
+            ax.plot(lost["n"], np.full(len(lost), 0.02), transform=ax.get_xaxis_transform(), clip_on=False,
+                    **{**FAILED_MARK, "color": colour})
+        marks |= {"hollow"} if len(low) else set()
+        marks |= {"failed"} if len(failed) else set()
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return marks
+
+
+def mark_handles(marks: set[str]) -> list[tuple[Any, str]]:
+    """Legend entries (handle, label) for the marks drawn: a cross for a point with a failed fit,
+    a hollow circle for a point left out of first n and stable n."""
+    out = []
+    if "failed" in marks:
+        out.append((Line2D([], [], **FAILED_MARK), "x: a fit failed at this n (at the bottom: every fit)"))
+    if "hollow" in marks:
+        out.append((Line2D([], [], **HOLLOW_MARK), "hollow: too few datasets fitted (left out of first n, stable n)"))
+    return out
 
 
 def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str], *,
                   min_success: int | None = None) -> Figure:
     """One universe: each metric against samples, every learner overlaid with its 95% CI band,
-    the baselines as mean lines in their ``BASELINE_STYLE``."""
+    the baselines as mean lines in their ``BASELINE_STYLE``; the legend names every line and mark."""
     order = learner_order(summary[summary["U"] == U])
     colours = palette(order)
+    marks: set[str] = set()
     with style():
-        fig = Figure(figsize=(4.6 * len(metric_names), 3.4))
+        fig = Figure(figsize=(4.6 * len(metric_names), 3.6))
         axes = fig.subplots(1, len(metric_names), squeeze=False)[0]
         for ax, metric in zip(axes, metric_names):
             for L in order:
                 curve = curve_of(summary, U, L, metric)
                 if len(curve):
-                    _band(ax, curve, colours[L], L, dashed=is_baseline(L), min_success=min_success)
+                    marks |= _band(ax, curve, colours[L], L, dashed=is_baseline(L), min_success=min_success)
             ax.set_xlabel("samples n")
             ax.set_ylabel(metric)
             ax.set_title(f"{metric} ({BETTER_WORD[metrics.BETTER.get(metric, 'neither')]})", fontsize=10)
         handles, labels = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), frameon=False,
-                   bbox_to_anchor=(0.5, -0.02))
-        fig.tight_layout(rect=(0, 0.1, 1, 1))
+        extra = mark_handles(marks)
+        handles, labels = handles + [h for h, _ in extra], labels + [lb for _, lb in extra]
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False,
+                   bbox_to_anchor=(0.5, -0.02), fontsize=9)
+        fig.tight_layout(rect=(0, 0.08 + 0.05 * math.ceil(len(labels) / 4), 1, 1))
     return fig
-
-
-BETTER_WORD = {"higher": "higher is better", "lower": "lower is better", "neither": "closer to the truth is better"}
 
 
 def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd: str, precision: str,
                 paper: Mapping[str, Any] | None = None, variables: Mapping[str, int | None] | None = None,
                 *, min_success: int | None = None) -> Figure:
-    """The paper's view: one panel per universe, ``shd`` on the left axis and ``precision`` on the
-    right against samples, for one learner (CI bands), the empty baseline thin and dashed; with
-    ``paper``, its stated stable point and values for the universe's variable count as markers."""
+    """The paper's view: one panel per universe, ``shd`` on the left axis (circles) and
+    ``precision`` on the right (triangles) against samples, for one learner (CI bands), the empty
+    baseline thin and dashed with hollow squares; with ``paper``, its stated stable point and
+    values for the universe's variable count as diamonds. The left axis reaches 1.25 times the
+    largest SHD drawn (at least 1.25), so an SHD of 1 does not sit on the line of precision 1."""
     cols = min(3, len(panels))
     rows_ = math.ceil(len(panels) / cols)
     c_shd, c_prec = sns.color_palette("colorblind", 2)
+    marks: set[str] = set()
     with style():
         fig = Figure(figsize=(4.4 * cols, 3.3 * rows_))
         axes = fig.subplots(rows_, cols, squeeze=False).ravel()
@@ -80,14 +111,18 @@ def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd:
         for ax, U in zip(axes, panels):
             right = ax.twinx()
             right.grid(False)
-            for axis, metric, colour in ((ax, shd, c_shd), (right, precision, c_prec)):
+            top = 1.0
+            for axis, metric, colour, marker in ((ax, shd, c_shd, "o"), (right, precision, c_prec, "^")):
                 curve = curve_of(summary, U, learner, metric)
                 if len(curve):
-                    _band(axis, curve, colour, f"{learner}: {metric}", min_success=min_success)
+                    marks |= _band(axis, curve, colour, f"{learner}: {metric}", marker=marker,
+                                   min_success=min_success)
                 base = curve_of(summary, U, "empty", metric)
                 if len(base):
-                    axis.plot(base["n"], base["mean"], color=colour, ls="--", lw=1, alpha=0.7,
-                              label=f"empty: {metric}")
+                    axis.plot(base["n"], base["mean"], color=colour, ls="--", lw=1, alpha=0.8, marker="s", ms=4,
+                              mfc="white", markevery=3, label=f"empty: {metric}")
+                if axis is ax:
+                    top = max([top, *curve["ci_high"].dropna(), *base["mean"].dropna()])
             d = (variables or {}).get(U)
             if paper is not None and d in paper["stable_n"]:
                 x = paper["stable_n"][d]
@@ -101,24 +136,71 @@ def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd:
             ax.set_ylabel(shd, color=c_shd)
             right.set_ylabel(precision, color=c_prec)
             right.set_ylim(-0.02, 1.05)
-            ax.set_ylim(bottom=-0.05)
+            ax.set_ylim(-0.05, 1.25 * top)
             ax.set_xlabel("samples n")
             ax.set_title(U, fontsize=10)
             for axis in (ax, right):
                 legend += zip(*axis.get_legend_handles_labels())
         unique = dict((label, handle) for handle, label in legend)
+        unique.update({label: handle for handle, label in mark_handles(marks)})
         fig.legend(list(unique.values()), list(unique), loc="lower center", ncol=3, frameon=False,
                    bbox_to_anchor=(0.5, -0.02))
         fig.tight_layout(rect=(0, 0.06 + 0.04 * math.ceil(len(unique) / 3) / rows_, 1, 1))
     return fig
 
 
-def _grid_panel(ax: Any, wide: pd.DataFrame, title: str) -> None:
-    """A learners x universes heatmap of sample counts, "never" where a curve never gets there."""
-    values = wide.to_numpy(dtype=float)
+def verdicts_figure(grids: Sequence[tuple[str, pd.DataFrame, pd.DataFrame]]) -> Figure:
+    """Learners against baselines: one heatmap per universe (``(universe, score, text)``; learners
+    by metrics), each cell coloured by ``score`` = (sampled n where the learner beats every
+    baseline - n where some baseline beats it) / n compared, from -1 to 1, and annotated with
+    ``text`` (beats/ties/worse counts); one colorbar for all."""
+    cols = min(3, len(grids))
+    rows_ = math.ceil(len(grids) / cols)
+    height = max(len(score) for _, score, _ in grids)
+    width = max(score.shape[1] for _, score, _ in grids)
+    with style():
+        fig = Figure(figsize=(1.6 + 2.9 * cols * max(width, 2) / 4, 0.9 + rows_ * (1.0 + 0.42 * height)),
+                     layout="constrained")
+        axes = fig.subplots(rows_, cols, squeeze=False)
+        for ax in axes.ravel()[len(grids):]:
+            ax.set_visible(False)
+        image = None
+        for ax, (U, score, text) in zip(axes.ravel(), grids):
+            values = score.to_numpy(dtype=float)
+            image = ax.imshow(np.ma.masked_invalid(values), cmap="RdBu", vmin=-1, vmax=1, aspect="auto")
+            for i in range(values.shape[0]):
+                for j in range(values.shape[1]):
+                    ink = "white" if abs(values[i, j]) > 0.6 else "black"
+                    ax.text(j, i, text.iat[i, j], ha="center", va="center", fontsize=8, color=ink)
+            ax.set_xticks(range(score.shape[1]), score.columns, rotation=25, ha="right", fontsize=8)
+            ax.set_yticks(range(len(score)), score.index, fontsize=8)
+            ax.grid(False)
+            ax.set_title(U, fontsize=9)
+        fig.suptitle("cell: sampled n where the learner beats every baseline / ties / is worse than one", fontsize=9)
+        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8,
+                     label="(n beaten - n worse) / n compared").ax.tick_params(labelsize=8)
+    return fig
+
+
+def _grid_panel(ax: Any, numbers: pd.DataFrame, colours: pd.DataFrame | None, title: str,
+                colour_label: str, better: str) -> None:
+    """A learners x universes heatmap: the numbers (sample counts) written in the cells, "never"
+    where a curve never gets there; cells coloured by ``colours`` (a value such as the plateau a
+    curve is stable at; ``better`` "higher" or "lower" sets the colour map's direction, red the
+    worse end) or, without them, by the numbers; a colorbar labelled ``colour_label``."""
+    values = numbers.to_numpy(dtype=float)
+    shade = numbers if colours is None else colours.reindex(index=numbers.index, columns=numbers.columns)
+    if colours is None:
+        cmap, vmin, vmax = "crest", None, None
+    else:
+        cmap = "RdYlBu" if better == "higher" else "RdYlBu_r"
+        finite = shade.to_numpy(dtype=float)
+        finite = finite[np.isfinite(finite)]
+        vmin, vmax = 0.0, max(1.0, float(finite.max()) if len(finite) else 1.0)
     annot = np.array([[fmt(v) for v in row] for row in values])  # masked (NaN) cells are not annotated
-    sns.heatmap(wide, annot=annot, fmt="", cmap="crest", cbar=False, ax=ax, linewidths=0.5,
-                mask=np.isnan(values))
+    sns.heatmap(shade.astype(float), annot=annot, fmt="", cmap=cmap, vmin=vmin, vmax=vmax, ax=ax, linewidths=0.5,
+                mask=np.isnan(values) | np.isnan(shade.to_numpy(dtype=float)),
+                cbar_kws={"label": colour_label, "shrink": 0.9})
     for i, j in zip(*np.nonzero(np.isnan(values))):
         ax.text(j + 0.5, i + 0.5, "never", ha="center", va="center", fontsize=9, color="0.3")
     ax.set_facecolor("0.93")
@@ -132,18 +214,19 @@ def _grid_panel(ax: Any, wide: pd.DataFrame, title: str) -> None:
         label.set_horizontalalignment("right")
 
 
-def targets_figure(panels: Sequence[tuple[str, pd.DataFrame]]) -> Figure:
-    """Samples-to-target heatmaps: one panel per (title, learners x universes table of n)."""
+def targets_figure(panels: Sequence[tuple[str, pd.DataFrame, pd.DataFrame | None, str, str]]) -> Figure:
+    """Samples-to-target heatmaps, one panel per ``(title, numbers, colours, colour label, better)``
+    (learners x universes; see ``_grid_panel``), each with its colorbar."""
     rows_ = math.ceil(len(panels) / 2)
-    width = max(w.shape[1] for _, w in panels)
-    height = max(w.shape[0] for _, w in panels)
+    width = max(p[1].shape[1] for p in panels)
+    height = max(p[1].shape[0] for p in panels)
     with style():
-        fig = Figure(figsize=(min(2 * (2.2 + 1.1 * width), 13), rows_ * (1.6 + 0.45 * height)))
+        fig = Figure(figsize=(min(2 * (3.0 + 1.1 * width), 14), rows_ * (1.6 + 0.45 * height)))
         axes = fig.subplots(rows_, 2, squeeze=False).ravel()
         for ax in axes[len(panels):]:
             ax.set_visible(False)
-        for ax, (title, wide) in zip(axes, panels):
-            _grid_panel(ax, wide, title)
+        for ax, (title, numbers, colours, colour_label, better) in zip(axes, panels):
+            _grid_panel(ax, numbers, colours, title, colour_label, better)
         fig.tight_layout()
     return fig
 
@@ -152,16 +235,20 @@ def scale_figure(scale: pd.DataFrame, top: float, paper: Mapping[str, Any] | Non
     """Fig 8: per target, the first n reaching it against the parameter (such as nodes), one line
     per learner with its CI as error bars; "never" is drawn as an x at ``top`` (the
     largest sampled n), and a CI bound beyond the sampled sizes is cut at ``top``. With ``paper``,
-    its stated first n per variable count are diamonds on the nodes axes."""
+    its stated first n per variable count are diamonds on the nodes axes of its precision metric,
+    labelled with the target its text names and, when given (``script_target``), the one its
+    script computed them at."""
     groups = list(scale.groupby(["param", "metric", "op", "target"], sort=True))
     labelled = scale.assign(L=label_by(scale, "learner", "learner_params"))
     colours = palette(list(dict.fromkeys(labelled["L"])))
     with style():
-        fig = Figure(figsize=(5 * len(groups), 3.6))
+        fig = Figure(figsize=(5 * len(groups), 4.4))
         axes = fig.subplots(1, len(groups), squeeze=False)[0]
+        legend: dict[str, Any] = {}
         for ax, ((param, metric, op, target), _) in zip(axes, groups):
             part = labelled[(labelled["param"] == param) & (labelled["metric"] == metric) &
                             (labelled["op"] == op) & (labelled["target"] == target)]
+            never = False
             for L, line in part.groupby("L", sort=False):
                 line = line.sort_values("value")
                 x = line["value"].to_numpy(dtype=float)
@@ -172,18 +259,26 @@ def scale_figure(scale: pd.DataFrame, top: float, paper: Mapping[str, Any] | Non
                 ax.errorbar(x[ok], y[ok], yerr=[y[ok] - lo[ok], hi[ok] - y[ok]], color=colours[L],
                             marker="o", ms=4, capsize=3, label=L)
                 ax.plot(x[~ok], np.full((~ok).sum(), top), ls="", marker="x", ms=7, color=colours[L])
-            if paper is not None and param == "nodes":
+                never = never or bool((~ok).any())
+            if paper is not None and param == "nodes" and metric == paper.get("precision_metric", metric):
                 stated = sorted(paper["first_n"].items())
+                said = f"{op} {fmt(float(paper['target']))}"
+                script = paper.get("script_target")
+                how = f"text: {said}; its script: {op} {fmt(float(script))}" if script is not None else said
                 ax.plot([d for d, _ in stated], [n for _, n in stated], ls="", marker="D", color="0.3",
-                        mec="black", label=f"paper (stated, precision >= {fmt(float(paper['target']))})")
+                        mec="black", label=f"paper's stated n ({how})")
+            if never:
+                ax.plot([], [], ls="", marker="x", ms=7, color="0.3", label=f"x at {fmt(top)}: never reached")
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
             ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             ax.set_xlabel(str(param))
             ax.set_ylabel("smallest n reaching the target")
             ax.set_ylim(0, top + 1)
             ax.set_title(f"{metric} {op} {fmt(float(target))}", fontsize=10)
-            ax.legend(fontsize=8, frameon=False)
-        fig.tight_layout()
+            legend.update({lb: h for h, lb in zip(*ax.get_legend_handles_labels())})
+        fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=3, frameon=False, fontsize=8,
+                   bbox_to_anchor=(0.5, -0.02))
+        fig.tight_layout(rect=(0, 0.05 + 0.05 * math.ceil(len(legend) / 3), 1, 1))
     return fig
 
 

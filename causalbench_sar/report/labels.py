@@ -98,3 +98,20 @@ def palette(labels: Sequence[str]) -> dict[str, Any]:
     learners_ = [lb for lb in labels if not is_baseline(lb)]
     colours = dict(zip(learners_, sns.color_palette("colorblind", max(len(learners_), 1))))
     return {**colours, **{lb: BASELINE_STYLE[lb.split(" ")[0]][0] for lb in labels if is_baseline(lb)}}
+
+
+METRIC_WHAT: dict[str, str] = {
+    "shd": "structural Hamming distance of the directed graphs: variable pairs whose edge differs from the "
+           "truth (missing, extra or reversed, each 1)",
+    "shd_skeleton": "SHD of the undirected skeletons: pairs joined in one graph and not in the other (the "
+                    "paper's SHD)",
+    "sid": "structural intervention distance: ordered pairs (i, j) whose effect of do(i) on j the learned "
+           "graph gets wrong by parent adjustment",
+    "precision": "share of the predicted directed edges that are true (1 when nothing is predicted)",
+    "recall": "share of the true directed edges that are predicted (1 when the truth has none)",
+    "f1": "harmonic mean of precision and recall",
+    "aupr": "area under the precision-recall curve of the learned weights against the true edges (cdt)",
+    "paper_precision": "the paper's 'precision': cdt's AUPR of the undirected skeletons; (1 + share of true "
+                       "entries) / 2 for an empty prediction",
+}
+"""Each metric in one line, for the report's one explanation of it (``metrics`` has the formulas)."""

@@ -9,6 +9,7 @@ import math
 import os
 import re
 from collections.abc import Sequence
+from html.parser import HTMLParser
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,9 @@ th,td{border:1px solid #ddd;padding:.25rem .5rem;text-align:left;vertical-align:
 th{background:#f2f2f2}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5rem .8rem}
 .agree{color:#1b5e20}.differ{color:#b71c1c}code,pre{font-size:.8rem;white-space:pre-wrap;word-break:break-word}
+.key{background:#eef5fb;border-left:4px solid #1f77b4;padding:.4rem .8rem .4rem 1.8rem;margin:.5rem 0}
+.key li{margin:.15rem 0}details{margin:.6rem 0}summary{cursor:pointer;color:#333;font-size:.9rem}
+dl.terms{display:grid;grid-template-columns:max-content 1fr;gap:.15rem .8rem;font-size:.9rem}dl.terms dd{margin:0}
 """
 
 
@@ -46,17 +50,18 @@ def slug(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", str(text).lower()).strip("-") or "x"
 
 
-def page(title: str, sections: Sequence[tuple[str, str]]) -> str:
-    """The report's one HTML template: a title, a table of contents, and ``(title, html)``
-    sections, each under an ``<h2>`` with an anchor. Section bodies are HTML already built from
-    escaped text; titles are escaped here."""
+def page(title: str, sections: Sequence[tuple[str, str]], lead: str = "") -> str:
+    """The report's one HTML template: a title, then ``lead`` (HTML shown before anything else,
+    such as the key findings), a table of contents, and ``(title, html)`` sections, each under an
+    ``<h2>`` with an anchor. Section bodies are HTML already built from escaped text; titles are
+    escaped here."""
     ids = [f"s{i}-{slug(t)}" for i, (t, _) in enumerate(sections, 1)]
     nav = "".join(f'<li><a href="#{i}">{esc(t)}</a></li>' for i, (t, _) in zip(ids, sections))
     body = "".join(f'<section id="{i}"><h2>{esc(t)}</h2>{h}</section>' for i, (t, h) in zip(ids, sections))
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
             f"<title>{esc(title)}</title><style>{CSS}</style></head>"
-            f"<body><main><h1>{esc(title)}</h1><nav><ol>{nav}</ol></nav>{body}</main></body></html>\n")
+            f"<body><main><h1>{esc(title)}</h1>{lead}<nav><ol>{nav}</ol></nav>{body}</main></body></html>\n")
 
 
 def figure(fig: Figure, path: str | os.PathLike[str]) -> tuple[Path, str]:
@@ -109,6 +114,16 @@ def fmt(value: Any, digits: int = 2) -> str:
     return str(value)
 
 
+def details(summary: str, body: str) -> str:
+    """A collapsed section: ``summary`` (escaped) shows, the HTML ``body`` opens on a click."""
+    return f"<details><summary>{esc(summary)}</summary>{body}</details>"
+
+
+def terms(pairs: Sequence[tuple[str, str]]) -> str:
+    """A definition list of ``(term, explanation)`` pairs, escaped."""
+    return '<dl class="terms">' + "".join(f"<dt>{esc(a)}</dt><dd>{esc(b)}</dd>" for a, b in pairs) + "</dl>"
+
+
 def paragraphs(lines: Sequence[str], cls: str | None = None) -> str:
     """Plain sentences as an HTML list (one ``<li>`` each, escaped)."""
     attr = f' class="{cls}"' if cls else ""
@@ -144,3 +159,45 @@ def span(values: Sequence[float]) -> str:
     return fmt(lo) if math.isclose(lo, hi) else f"{fmt(lo)}–{fmt(hi)}"
 
 
+
+
+class _VisibleText(HTMLParser):
+    """Collects the text a reader sees on first load: no head, script or style, and of a closed
+    ``<details>`` only its ``<summary>``."""
+
+    HIDDEN = frozenset({"head", "script", "style", "template"})
+    VOID = frozenset({"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source", "wbr"})
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.stack: list[tuple[str, bool]] = []  # (tag, whether its content is hidden)
+        self.words: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        if tag in self.VOID:
+            return
+        hidden = bool(self.stack) and self.stack[-1][1]
+        if tag == "summary" and self.stack and self.stack[-1][0] == "details":
+            hidden = len(self.stack) > 1 and self.stack[-2][1]  # shown unless what holds the details hides it
+        else:
+            hidden = hidden or tag in self.HIDDEN or (tag == "details" and "open" not in dict(attrs))
+        self.stack.append((tag, hidden))
+
+    def handle_endtag(self, tag: str) -> None:
+        for i in range(len(self.stack) - 1, -1, -1):
+            if self.stack[i][0] == tag:
+                del self.stack[i:]
+                return
+
+    def handle_data(self, data: str) -> None:
+        if not (self.stack and self.stack[-1][1]):
+            self.words += data.split()
+
+
+def visible_words(page_html: str) -> list[str]:
+    """The words (whitespace-separated) a reader sees when ``page_html`` first loads: the body's
+    text without scripts, styles and the contents of closed ``<details>`` (their summaries count)."""
+    parser = _VisibleText()
+    parser.feed(page_html)
+    parser.close()
+    return parser.words

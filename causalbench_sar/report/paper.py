@@ -20,13 +20,15 @@ its stable points (about 13.5 and 16) off its figures by eye."""
 
 PAPER_DISCOVERY: dict[str, Any] = {
     "source": ("Paper Section IV.C (Causal Discovery Discussion), which reads its Fig 8 for the first "
-               "n reaching 0.75 precision and Figs 3-7 for the stable points. The paper's 'precision' "
+               "n reaching 0.75 precision (the original script computes those numbers at 0.9) and Figs 3-7 "
+               "for the stable points. The paper's 'precision' "
                "is cdt's AUPR of the undirected skeletons and its SHD the skeleton SHD (reference notes "
                "on the original code), so the comparison uses paper_precision and shd_skeleton."),
     "learner": "notears-lasso",
     "shd_metric": "shd_skeleton",
     "precision_metric": "paper_precision",
     "target": 0.75,
+    "script_target": 0.9,           # the target at which the original script computes the stated first_n
     "first_n": {2: 1, 3: 4},        # variables -> first n whose mean precision reaches the target
     "stable_n": {2: 13.5, 3: 16},   # variables -> samples from which the structure is stable
     "stable_shd": {2: 0.3},         # variables -> mean SHD at the stable point
@@ -145,7 +147,7 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
         return mean, lo, hi
 
     for d, n_paper in paper["first_n"].items():
-        claim = f"first n with mean precision >= {fmt(target)}, {d} variables"
+        claim = f"first n with mean {prec} >= {fmt(target)}, {d} variables"
         part = scale[(scale["param"] == "nodes") & (scale["value"] == d) & (scale["learner"] == paper["learner"])]
         for r in part.itertuples(index=False):
             base = scale[(scale["param"] == "nodes") & (scale["value"] == d) & (scale["learner"] == "empty")
@@ -157,7 +159,8 @@ def paper_comparison(summary: pd.DataFrame, scale: pd.DataFrame, curves: pd.Data
                 empty = (f"{fmt(e.n)} [{fmt(e.ci_low)}, {fmt(e.ci_high)}]",
                          _compare(float(e.n), n_paper, float(e.ci_low), float(e.ci_high), later=("later", "earlier")),
                          f"reaches {r.metric} {r.op} {fmt(float(r.target))} at n = {fmt(e.n)}")
-            add(claim, f"scale: {r.universe} nodes={d}", n_paper,
+            tested = f"first n with mean {r.metric} {r.op} {fmt(float(r.target))}, {d} variables"
+            add(tested, f"scale: {r.universe} nodes={d}", n_paper,
                 f"{fmt(r.n)} [{fmt(r.ci_low)}, {fmt(r.ci_high)}] ({r.metric} {r.op} {fmt(float(r.target))})",
                 _compare(float(r.n), n_paper, float(r.ci_low), float(r.ci_high), later=("later", "earlier")), empty)
         for U, L, u, lrn, _ in [p for p in pairs if p[4] == d]:

@@ -1,5 +1,5 @@
-"""The report's tables and findings: where a learner does not beat a baseline, where the empty
-graph scores high and why, and samples to target and stable points."""
+"""The report's tables and findings: learners against baselines at every sampled n, where the
+empty graph scores high and why, and samples to target and stable points."""
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from .. import metrics, sweep
-from .labels import BASELINES, curve_of, is_baseline, label, learner_order
+from .labels import curve_of, is_baseline, label, learner_order
 from .page import fmt, ranges, span
 
 TARGET = ("precision", ">=", 0.75)
@@ -29,19 +29,22 @@ EMPTY_WHY: dict[str, str] = {
 """Why an empty prediction scores high on a metric (see the metrics module's docstring)."""
 
 
-def baseline_findings(summary: pd.DataFrame, metric_names: Sequence[str]) -> list[str]:
-    """Plain sentences: for each universe, learner, baseline and metric, the sampled n at which the
-    learner's mean is not better than the baseline's (ties included), or that it beats every
-    baseline at every n. A metric whose better direction is "neither" (nnz) is skipped."""
-    out: list[str] = []
+TIE = 1e-12
+"""Means closer than this are tied (rounding leaves ten equal scores 1e-16 apart)."""
+
+VERDICT_COLUMNS = ["U", "L", "baseline", "metric", "n", "mean", "baseline mean", "verdict"]
+
+
+def baseline_verdicts(summary: pd.DataFrame, metric_names: Sequence[str]) -> pd.DataFrame:
+    """One row per universe, learner (not a baseline), baseline, metric and sampled n where both
+    have a mean: ``verdict`` "beats" (the learner's mean is better, by ``metrics.BETTER``),
+    "ties" (within ``TIE``) or "worse". A metric whose better direction is "neither" is skipped."""
+    out = []
     for U in dict.fromkeys(summary["U"]):
         part = summary[summary["U"] == U]
         order = learner_order(part)
-        bases = [L for L in order if is_baseline(L)]
-        grid = sorted(part["n"].unique())
         for L in [L for L in order if not is_baseline(L)]:
-            lost = []
-            for B in bases:
+            for B in [B for B in order if is_baseline(B)]:
                 for metric in metric_names:
                     better = metrics.BETTER.get(metric, "neither")
                     mine, base = curve_of(part, U, L, metric), curve_of(part, U, B, metric)
@@ -49,21 +52,41 @@ def baseline_findings(summary: pd.DataFrame, metric_names: Sequence[str]) -> lis
                         continue
                     both = mine.merge(base, on="n", suffixes=("", "_b")).dropna(subset=["mean", "mean_b"])
                     gap = both["mean"] - both["mean_b"] if better == "higher" else both["mean_b"] - both["mean"]
-                    worse = both[gap <= 1e-12]
-                    if not len(worse):
-                        continue
-                    tied = np.abs(worse["mean"] - worse["mean_b"]) <= 1e-12
-                    how = "; ".join(f"{word} at n = {ranges(list(worse.loc[mask, 'n']), grid)}"
-                                    for word, mask in (("worse", ~tied), ("tied", tied)) if mask.any())
-                    lost.append(f"{L} does not beat {BASELINES[B.split(' ')[0]]} ({B}) on {metric} at "
-                                f"n = {ranges(list(worse['n']), grid)} in {U}: {how} (mean {L} "
-                                f"{span(worse['mean'])}, {B} {span(worse['mean_b'])}).")
-            if lost:
-                out += lost
-            elif bases:
-                out.append(f"{L} beats {' and '.join(bases)} on {', '.join(metric_names)} at every "
-                           f"sampled n in {U}.")
-    return out
+                    verdict = np.where(gap.abs() <= TIE, "ties", np.where(gap > 0, "beats", "worse"))
+                    out += [(U, L, B, metric, n, m, b, v)
+                            for n, m, b, v in zip(both["n"], both["mean"], both["mean_b"], verdict)]
+    return pd.DataFrame(out, columns=VERDICT_COLUMNS)
+
+
+def baseline_table(verdicts: pd.DataFrame) -> pd.DataFrame:
+    """Per universe, learner, baseline and metric: the sampled n (as ranges) where the learner is
+    worse than or tied with the baseline, the counts of each verdict, and the baseline's mean
+    range over the n where the learner does not beat it."""
+    out = []
+    for (U, L, B, metric), g in verdicts.groupby(["U", "L", "baseline", "metric"], sort=False):
+        grid = sorted(g["n"])
+        lost = g[g["verdict"] != "beats"]
+        out.append((U, L, B, metric, int((g["verdict"] == "beats").sum()), int((g["verdict"] == "ties").sum()),
+                    int((g["verdict"] == "worse").sum()),
+                    ranges(list(g.loc[g["verdict"] == "worse", "n"]), grid) or "–",
+                    ranges(list(g.loc[g["verdict"] == "ties", "n"]), grid) or "–",
+                    f"{span(lost['mean'])} vs {span(lost['baseline mean'])}" if len(lost) else "–"))
+    return pd.DataFrame(out, columns=["universe", "learner", "baseline", "metric", "beats", "ties", "worse",
+                                      "worse at n", "tied at n", "mean where not beaten (learner vs baseline)"])
+
+
+def versus_every_baseline(verdicts: pd.DataFrame) -> pd.DataFrame:
+    """Per universe, learner and metric, against every baseline at once: at how many sampled n the
+    learner beats every baseline ("beats"), is worse than at least one ("worse"), or neither
+    ("ties"), of ``compared`` n; and the baseline that beats it at the most n (empty when none)."""
+    out = []
+    for (U, L, metric), g in verdicts.groupby(["U", "L", "metric"], sort=False):
+        per_n = g.groupby("n")["verdict"].agg(lambda v: "worse" if (v == "worse").any() else
+                                              "beats" if (v == "beats").all() else "ties")
+        losses = g[g["verdict"] == "worse"].groupby("baseline").size()
+        out.append((U, L, metric, int((per_n == "beats").sum()), int((per_n == "ties").sum()),
+                    int((per_n == "worse").sum()), len(per_n), losses.idxmax() if len(losses) else ""))
+    return pd.DataFrame(out, columns=["U", "L", "metric", "beats", "ties", "worse", "compared", "worst baseline"])
 
 
 def empty_notes(summary: pd.DataFrame, metric_names: Sequence[str]) -> list[str]:
@@ -104,36 +127,51 @@ def left_out(summary: pd.DataFrame, min_success: int | None = None) -> pd.DataFr
     return pd.DataFrame(out, columns=["U", "L", LEFT_OUT])
 
 
+Panel = tuple[str, pd.DataFrame, "pd.DataFrame | None", str, str]
+"""A samples-to-target heatmap: (title, learners x universes sample counts, learners x universes
+colour values or None to colour by the counts, the colorbar's label, the colour values' better
+direction); ``figures.targets_figure`` draws it."""
+
+
 def targets_tables(summary: pd.DataFrame, targets: Sequence[tuple[str, str, float]],
                    stable: Sequence[str], *, min_success: int | None = None
-                   ) -> tuple[pd.DataFrame, list[tuple[str, pd.DataFrame]]]:
+                   ) -> tuple[pd.DataFrame, list[Panel]]:
     """Per (universe, learner): the first n reaching each target (``sweep.first_reaching``), and
     the n from which each ``stable`` metric's curve stays within ``STABLE_TOL`` of its plateau, with
-    its 95% bracket (``sweep.stable_from``), as one table, plus learners x universes tables for the
-    plots."""
+    its 95% bracket and the plateau (``sweep.stable_from``), as one table, plus the heatmap panels:
+    first n coloured by n, stable n coloured by the plateau it is stable at (so a curve stable at
+    a wrong answer does not look good)."""
     keys = ["U", "L"]
     have = set(summary["metric"])
     table_ = summary[keys].drop_duplicates().reset_index(drop=True)
-    panels = []
+    panels: list[Panel] = []
     for metric, op, value in [t for t in targets if t[0] in have]:
         col = f"first n: {metric} {op} {fmt(value)}"
         hit = label(sweep.first_reaching(summary, metric, value, op, min_success=min_success))
         hit = hit[keys + ["n"]].rename(columns={"n": col})
         table_ = table_.merge(hit, on=keys, how="left")
-        panels.append((col, table_.pivot(index="L", columns="U", values=col)))
+        panels.append((col, table_.pivot(index="L", columns="U", values=col), None, "first n (samples)", "lower"))
     for metric in [m for m in stable if m in have]:
         tol = STABLE_TOL.get(metric, 0.05)
         col = f"stable from n: {metric} (±{fmt(tol)})"
         st = label(sweep.stable_from(summary, metric, tol, min_success=min_success))
         st[f"{col}: 95% bracket"] = [f"[{fmt(lo)}, {fmt(hi)}]" for lo, hi in zip(st["ci_low"], st["ci_high"])]
-        st = st[keys + ["n", f"{col}: 95% bracket", "plateau"]].rename(columns={"n": col, "plateau": f"plateau {metric}"})
+        plateau = f"plateau {metric}"
+        st = st[keys + ["n", f"{col}: 95% bracket", "plateau"]].rename(columns={"n": col, "plateau": plateau})
         table_ = table_.merge(st, on=keys, how="left")
-        panels.append((col, table_.pivot(index="L", columns="U", values=col)))
+        better = metrics.BETTER.get(metric, "lower")
+        panels.append((col, table_.pivot(index="L", columns="U", values=col),
+                       table_.pivot(index="L", columns="U", values=plateau),
+                       f"colour: plateau {metric} ({'higher' if better == 'higher' else 'lower'} is better)", better))
     if panels:
         table_ = table_.merge(left_out(summary, min_success), on=keys, how="left")
     u_order = list(dict.fromkeys(summary["U"]))
     l_order = learner_order(summary)
-    panels = [(t, w.reindex(index=[L for L in l_order if L in w.index], columns=u_order)) for t, w in panels]
+
+    def order(w: pd.DataFrame | None) -> pd.DataFrame | None:
+        return None if w is None else w.reindex(index=[L for L in l_order if L in w.index], columns=u_order)
+
+    panels = [(t, order(w), order(c), lab, b) for t, w, c, lab, b in panels]
     rank = table_["U"].map(u_order.index) * len(l_order) + table_["L"].map(l_order.index)
     table_ = table_.iloc[np.argsort(rank.to_numpy(), kind="stable")].reset_index(drop=True)
     return table_.rename(columns={"U": "universe", "L": "learner"}), panels
