@@ -72,12 +72,25 @@ def _emit(obj: Any) -> None:
 
 
 def _table(*headers: str) -> Table:
-    """A rich table whose cells are never cut short: a long name or path folds onto the next line
-    rather than ending in an ellipsis."""
+    """A rich table whose cells are never cut short: on a terminal too narrow for it, a long name
+    or path folds onto the next line rather than ending in an ellipsis (see ``_print_table``)."""
     table = Table()
     for header in headers:
         table.add_column(header, overflow="fold")
     return table
+
+
+def _print_table(table: Table) -> None:
+    """Print a table: on a terminal within its width (folding, never cutting, long cells); off a
+    terminal (a pipe, a file, a log) at its natural width, so that every name and path stays on
+    one line, whole."""
+    if out.is_terminal:
+        out.print(table)
+        return
+    from rich.measure import Measurement
+
+    natural = Measurement.get(out, out.options.update_width(100_000), table).maximum
+    Console(file=out.file, width=max(natural, out.width)).print(table)
 
 
 def _shown(value: Any) -> str:
@@ -127,11 +140,11 @@ def universes_list(as_json: AsJson = False) -> None:
     if as_json:
         _emit(rows)
         return
-    table = Table("name", "figure", "params", "description")
+    table = _table("name", "figure", "params", "description")
     for r in rows:
         table.add_row(r["name"], r["figure"] or "", ",".join(f"{k}={v}" for k, v in r["params"].items()),
                       r["description"])
-    out.print(table)
+    _print_table(table)
 
 
 @universes_app.command("show")
@@ -143,12 +156,12 @@ def universes_show(spec: str = typer.Argument(..., help="NAME[:key=value,...], o
         _emit(summary)
         return
     out.print(f"[bold]{summary['name']}[/bold]  {summary['description']}")
-    table = Table("variable", "kind", "levels", "hidden", "mechanism")
+    table = _table("variable", "kind", "levels", "hidden", "mechanism")
     for v in summary["variables"]:
         m = v["mechanism"]
         mech = "root" if m is None else f"{m['kind']}({', '.join(m['parents'])})" + (f" flip={m['flip']}" if m["flip"] else "")
         table.add_row(v["name"], v["kind"], str(v["levels"] or ""), "yes" if v["hidden"] else "", mech)
-    out.print(table)
+    _print_table(table)
     out.print("true edges: " + (", ".join(f"{a} -> {b}" for a, b in summary["true_edges"]) or "none"))
 
 
@@ -192,10 +205,10 @@ def metrics_cmd(truth: str = typer.Option(..., "--truth", help="The true univers
     if as_json:
         _emit(scores)
         return
-    table = Table("metric", "value", "better")
+    table = _table("metric", "value", "better")
     for name in metrics.METRICS:
         table.add_row(name, f"{scores[name]:.4g}", metrics.BETTER[name])
-    out.print(table)
+    _print_table(table)
 
 
 @learners_app.command("list")
@@ -212,11 +225,11 @@ def learners_list(as_json: AsJson = False) -> None:
     if as_json:
         _emit(rows)
         return
-    table = Table("name", "description", "output", "parameters (defaults)")
+    table = _table("name", "description", "output", "parameters (defaults)")
     for r in rows:
         table.add_row(r["name"], r["description"], r["output"],
                       ", ".join(f"{k}={v}" for k, v in r["params"].items()))
-    out.print(table)
+    _print_table(table)
 
 
 def learner_params(values: list[str], flag: str = "--param") -> dict[str, Any]:
@@ -242,6 +255,8 @@ def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
     from . import learners
 
     name, params = parse_spec(learner)
+    if param:
+        sys.stderr.write(f"causalbench: note: -p is deprecated; write -l {name}:k=v,...\n")
     model = learners.get(name, **{**params, **learner_params(param, "--param")})
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
@@ -261,7 +276,7 @@ def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
         table = _table("from", "to", "weight")
         for e in edges:
             table.add_row(e["from"], e["to"], f"{e['weight']:+.4g}")
-        out.print(table)
+        _print_table(table)
     out.print(f"{len(edges)} edge(s) kept by {name}" + (f"; matrix written to {out_path}" if out_path else ""),
               markup=False)
     out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in info.items()),
@@ -381,7 +396,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
     table = _table(*map(str, result.columns))
     for row in result.itertuples(index=False):
         table.add_row(*map(_shown, row))
-    out.print(table)
+    _print_table(table)
 
 
 @runs_app.command("list")
@@ -397,7 +412,7 @@ def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to l
     table = _table(*df.columns)
     for row in df.itertuples(index=False):
         table.add_row(*map(_shown, row))
-    out.print(table)
+    _print_table(table)
 
 
 RL_KINDS = ("tie", "reproduce-rl")

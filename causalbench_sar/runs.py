@@ -170,11 +170,12 @@ def _set_aside(path: Path) -> str:
     return target.name
 
 
-def remove_if_empty(run_dir: str | Path) -> bool:
+def remove_if_empty(run_dir: str | Path, *, folder: bool = True) -> bool:
     """Delete a run directory that holds no stored cell (no ``results.sqlite`` with a row in it,
     at any depth): its manifest, lock and empty stores, then the folder if nothing else is left.
-    Return whether the folder is gone; a corrupt store is never deleted. For a folder this
-    invocation created and then failed in, so that no orphan run is left behind."""
+    Return whether the run is gone; a corrupt store is never deleted, and ``folder`` False keeps
+    ``run_dir`` itself (a folder that existed before the run). For a run this invocation started
+    and then failed in, so that no orphan run is left behind."""
     root = Path(run_dir)
     if not root.is_dir():
         return not root.exists()
@@ -182,13 +183,13 @@ def remove_if_empty(run_dir: str | Path) -> bool:
         if store_problem(store) or _counts(store)[0] > 0:  # a corrupt store is kept for the user
             return False
     ours = {MANIFEST, LOCK, RESULTS, f"{RESULTS}-wal", f"{RESULTS}-shm", "manifest.json.tmp"}
-    for folder in sorted({p for p in root.glob("**/*") if p.is_dir()} | {root}, key=lambda p: -len(p.parts)):
-        for item in folder.iterdir():
+    for sub in sorted({p for p in root.glob("**/*") if p.is_dir()} | {root}, key=lambda p: -len(p.parts)):
+        for item in sub.iterdir():
             if item.is_file() and item.name in ours:
                 item.unlink()
-        if not any(folder.iterdir()):
-            folder.rmdir()
-    return not root.exists()
+        if not any(sub.iterdir()) and (folder or sub != root):
+            sub.rmdir()
+    return not (root / MANIFEST).exists()
 
 
 def _connect(path: Path) -> sqlite3.Connection:
@@ -215,14 +216,15 @@ class RunStore:
 
         A ``results.sqlite`` that is empty or unreadable is a ``CorruptStore`` error, and nothing
         is touched; with ``force`` it is set aside as ``results.sqlite.corrupt-TIME`` (recorded in
-        the manifest's history) and the run starts over. A directory that this call creates is
-        removed again if opening fails.
+        the manifest's history) and the run starts over. A new run (no manifest before) is removed
+        again if opening fails (its folder too, when this call made it).
         """
         self.dir = Path(run_dir)
         spec = json.loads(json.dumps(spec, default=_json_default))
         command = list(sys.argv if command is None else command)
         started = now()
-        self.created = not self.dir.exists()
+        self._new_folder = not self.dir.exists()
+        self.created = not (self.dir / MANIFEST).exists()  # a new run: removed again if it fails empty
         self.dir.mkdir(parents=True, exist_ok=True)
         # One writer per run directory; the OS drops the lock when the process dies, even by kill -9.
         self._lock = open(self.dir / LOCK, "w")
@@ -236,7 +238,7 @@ class RunStore:
         except BaseException:
             self._lock.close()
             if self.created:
-                remove_if_empty(self.dir)
+                remove_if_empty(self.dir, folder=self._new_folder)
             raise
 
     def _open(self, kind: str, spec: dict[str, Any], command: list[str], started: str,
@@ -313,10 +315,10 @@ class RunStore:
         self._lock.close()
 
     def abandon(self) -> None:
-        """Close after a failure; a directory this store created is removed if no cell was stored."""
+        """Close after a failure; a run this store started is removed again if no cell was stored."""
         self.close()
         if self.created:
-            remove_if_empty(self.dir)
+            remove_if_empty(self.dir, folder=self._new_folder)
 
 
 def load(run_dir: str | Path) -> pd.DataFrame:
