@@ -56,11 +56,13 @@ def label_by(df: pd.DataFrame, name: str, params: str) -> pd.Series:
 
 
 def label(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with columns ``U`` and ``L``: the universe and learner labels (``label_by``)."""
     return df.assign(U=label_by(df, "universe", "universe_params"), L=label_by(df, "learner", "learner_params"))
 
 
 @lru_cache(maxsize=256)
 def universe_of(name: str, params: str) -> universes.Universe | None:
+    """The universe of a name and its parameters (JSON text), or None when it cannot be built."""
     try:
         return universes.get(name, **json.loads(params))
     except (InputError, ValueError, TypeError):
@@ -68,11 +70,13 @@ def universe_of(name: str, params: str) -> universes.Universe | None:
 
 
 def variables_of(name: str, params: str) -> int | None:
+    """The number of observed variables of a universe (None when unknown)."""
     u = universe_of(name, params)
     return len(u.observed) if u is not None else None
 
 
 def figure_of(name: str, params: str) -> str | None:
+    """The paper figure a universe reproduces (such as "Fig 3"), or None."""
     u = universe_of(name, params)
     return u.figure if u is not None else None
 
@@ -80,11 +84,13 @@ def figure_of(name: str, params: str) -> str | None:
 
 
 def curve_of(summary: pd.DataFrame, U: str, L: str, metric: str) -> pd.DataFrame:
+    """One curve of a summary: universe ``U``, learner ``L`` and ``metric``, sorted by n."""
     part = summary[(summary["U"] == U) & (summary["L"] == L) & (summary["metric"] == metric)]
     return part.sort_values("n")
 
 
 def is_baseline(learner_label: str) -> bool:
+    """Whether a learner label names a baseline (``BASELINES``)."""
     return learner_label.split(" ")[0] in BASELINES
 
 
@@ -95,6 +101,7 @@ def learner_order(summary: pd.DataFrame) -> list[str]:
 
 
 def palette(labels: Sequence[str]) -> dict[str, Any]:
+    """A colour per label: the colour-blind palette for learners, ``BASELINE_STYLE`` for baselines."""
     learners_ = [lb for lb in labels if not is_baseline(lb)]
     colours = dict(zip(learners_, sns.color_palette("colorblind", max(len(learners_), 1))))
     return {**colours, **{lb: BASELINE_STYLE[lb.split(" ")[0]][0] for lb in labels if is_baseline(lb)}}

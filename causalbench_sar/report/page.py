@@ -33,7 +33,7 @@ th{background:#f2f2f2}td.num{text-align:right;font-variant-numeric:tabular-nums}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5rem .8rem}
 .agree{color:#1b5e20}.differ{color:#b71c1c}code,pre{font-size:.8rem;white-space:pre-wrap;word-break:break-word}
 .key{background:#eef5fb;border-left:4px solid #1f77b4;padding:.4rem .8rem .4rem 1.8rem;margin:.5rem 0}
-.key li{margin:.15rem 0}details{margin:.6rem 0}summary{cursor:pointer;color:#333;font-size:.9rem}
+.key h2{margin-top:.3rem}.key li{margin:.15rem 0}details{margin:.6rem 0}summary{cursor:pointer;color:#333;font-size:.9rem}
 dl.terms{display:grid;grid-template-columns:max-content 1fr;gap:.15rem .8rem;font-size:.9rem}dl.terms dd{margin:0}
 """
 
@@ -131,11 +131,13 @@ def paragraphs(lines: Sequence[str], cls: str | None = None) -> str:
 
 
 def p(text: str, cls: str | None = None) -> str:
+    """A paragraph of plain text (escaped), with an optional CSS class."""
     attr = f' class="{cls}"' if cls else ""
     return f"<p{attr}>{esc(text)}</p>"
 
 
 def style() -> Any:
+    """The seaborn axes style of every report figure (a context manager)."""
     return sns.axes_style(STYLE)
 
 
@@ -155,6 +157,7 @@ def ranges(values: Sequence[float], grid: Sequence[float]) -> str:
 
 
 def span(values: Sequence[float]) -> str:
+    """The range of ``values`` as ``lo–hi``, or one value when they agree."""
     lo, hi = float(np.nanmin(values)), float(np.nanmax(values))
     return fmt(lo) if math.isclose(lo, hi) else f"{fmt(lo)}–{fmt(hi)}"
 
