@@ -8,9 +8,9 @@ replaced by a fresh draw, which the camera sees. The objects of dataset k are on
 by every strategy (common random numbers: strategies are compared paired by dataset) and independent
 of the pool size and the number of pushes.
 
-The exact posterior over graphs (``Posterior``, d <= 4 observed variables, discrete). The hypotheses
-are every DAG over the observed variables in which the target has no children (what the camera saw
-before a push cannot be caused by its outcome), with a uniform prior: 12 graphs for d = 3, 200 for d = 4.
+The exact posterior over graphs (``Posterior``, discrete variables). The hypotheses are every DAG
+over the observed variables in which the target has no children (what the camera saw before a push
+cannot be caused by its outcome), with a uniform prior: 12 graphs for d = 3, 200 for d = 4.
 The data are the features of every object seen (M + t rows) and the target of the t pushed ones. The
 choice of object depends only on features already seen, so the unseen targets are missing at random
 and the likelihood ignores the choice; for a DAG whose target is a sink, summing the missing targets
@@ -24,6 +24,13 @@ with q_v the configurations of v's parents in G, r_v the levels of v and ``ess``
 size. ``tests/test_active.py`` checks this against brute force: the chain rule of the Dirichlet
 predictive summed over every completion of the missing targets.
 
+The posterior is a product of two independent factors (``Posterior``): the features' DAG, learned
+from what the camera sees and enumerated for at most ``MAX_DAG_FEATURES`` features, and the target's
+parent set, learned from the pushes and enumerated for at most ``MAX_FEATURES`` features. A push
+changes only the second, so the strategies, the beliefs and the SHD into the target are exact up to
+10 features (sar-large: 1,024 parent sets, about 0.07 s a push here, 0.15 s with info-gain); the
+whole graph's SHD is NaN beyond 4 features.
+
 After each push the learned graph is the posterior's MAP graph (ties: the one with fewest edges) and
 two beliefs P(movable | configuration) are scored against the truth (mean |p - truth| over every
 configuration of the features, each counted once): ``belief_error``, the digital mind's rule
@@ -31,13 +38,15 @@ configuration of the features, each counted once): ``belief_error``, the digital
 the target), and ``belief_error_bayes``, the posterior predictive (the BDeu predictive averaged over
 graphs by their posterior).
 
-Not done: d > 4 (the exact enumeration; an approximation over a bootstrap ensemble of a bank learner is
-not built), continuous features, and a target with children in the true graph (all are InputErrors).
+Not done: the features' DAG beyond 4 features (no approximation, such as a bootstrap ensemble of a
+bank learner, is built), more than 10 features, continuous features, and a target with children in
+the true graph (all are InputErrors, or NaN for the whole graph's SHD).
 """
 from __future__ import annotations
 
 import itertools
 import json
+import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from functools import lru_cache
@@ -52,22 +61,48 @@ from . import data, executor, metrics, runs, universes
 from .errors import InputError
 
 BLOCK = 64
-MAX_NODES = 4
+MAX_DAG_FEATURES = 4  # the features' DAGs are enumerated up to here (543 DAGs of 4 features)
+MAX_FEATURES = 10  # the target's parent sets are enumerated up to here (1024 sets)
+MAX_CONFIGS = 4096  # feature configurations (each belief is scored on every one)
 TIE = 1e-9  # log-posterior and score differences below this are ties
 
 
-def hypotheses(d: int, target: int) -> np.ndarray:
-    """Every DAG over ``d`` nodes in which ``target`` has no children, as a (G, d, d) 0/1 array
-    (rows causes), ordered by edge count, then by the bits of the matrix (the empty graph first)."""
-    free = [(i, j) for i in range(d) for j in range(d) if i != j and i != target]
+@lru_cache(maxsize=8)
+def dags(n: int) -> np.ndarray:
+    """Every DAG over ``n`` nodes as an (H, n, n) 0/1 array (rows causes), ordered by edge count, then
+    by the bits of the matrix (the empty graph first): 1, 1, 3, 25, 543 for n = 0..4."""
+    pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
     out = []
-    for bits in itertools.product((0, 1), repeat=len(free)):
-        adj = np.zeros((d, d), np.int8)
-        for (i, j), b in zip(free, bits):
+    for bits in itertools.product((0, 1), repeat=len(pairs)):
+        adj = np.zeros((n, n), np.int8)
+        for (i, j), b in zip(pairs, bits):
             adj[i, j] = b
         if metrics.is_dag(adj):
             out.append(adj)
     return np.array(sorted(out, key=lambda a: (int(a.sum()), tuple(-a.ravel()))))
+
+
+def parent_sets(n: int) -> np.ndarray:
+    """Every subset of ``n`` features as a bit mask, by size, then by mask (the empty set first)."""
+    return np.array(sorted(range(2 ** n), key=lambda m: (bin(m).count("1"), m)), dtype=np.int64)
+
+
+def hypotheses(d: int, target: int) -> np.ndarray:
+    """Every DAG over ``d`` nodes in which ``target`` has no children, as a (G, d, d) array: each DAG
+    of the other nodes with each parent set of the target, DAG-major (``Posterior.graphs`` order)."""
+    return np.array([_embed(h, int(m), d, target) for h in dags(d - 1) for m in parent_sets(d - 1)])
+
+
+def _embed(dag: np.ndarray | None, mask: int, d: int, target: int) -> np.ndarray:
+    """The (d, d) graph of a DAG of the features (None: no feature edges) and a parent set of the
+    target (bit k: the k-th feature, the features being the other nodes in order)."""
+    features = [i for i in range(d) if i != target]
+    adj = np.zeros((d, d), np.int8)
+    if dag is not None:
+        adj[np.ix_(features, features)] = dag
+    for k, i in enumerate(features):
+        adj[i, target] = mask >> k & 1
+    return adj
 
 
 def bdeu(counts: np.ndarray, ess: float) -> float:
@@ -86,16 +121,29 @@ def entropy(p: np.ndarray, axis: int = 0) -> np.ndarray:
         return -np.where(p > 0, p * np.log(p), 0.0).sum(axis=axis)
 
 
+def first_max(logp: np.ndarray) -> int:
+    """The first index within ``TIE`` of the maximum: the MAP, ties to the fewest edges."""
+    return int(np.flatnonzero(logp >= logp.max() - TIE)[0])
+
+
 class Posterior:
     """The exact posterior over target-sink DAGs from sufficient statistics: per configuration of
-    the features, the objects seen, pushed and moved."""
+    the features, the objects seen, pushed and moved.
+
+    The hypotheses are every DAG of the features times every parent set of the target, the prior
+    uniform over them, and p(D | G) is the features' family scores (on every object seen) times the
+    target's (on the pushes). So the posterior is the product of two independent factors, the
+    features' DAG (``feature_log_posterior``, enumerated for at most ``MAX_DAG_FEATURES`` features)
+    and the target's parent set (``target_log_posterior``, for at most ``MAX_FEATURES``); a push
+    changes only the second, which is all that the strategies and beliefs need."""
 
     def __init__(self, levels: Sequence[int], target: int, ess: float = 1.0) -> None:
         """``levels`` of every observed variable (graph node order), ``target`` its index (binary)."""
         d = len(levels)
-        if d > MAX_NODES:
-            raise InputError(f"active: the exact posterior enumerates DAGs for at most {MAX_NODES} observed "
-                             f"variables, got {d}")
+        n = d - 1
+        if n > MAX_FEATURES:
+            raise InputError(f"active: the exact posterior enumerates the target's parents for at most "
+                             f"{MAX_FEATURES} features, got {n}")
         if levels[target] != 2:
             raise InputError("active: the target must be binary")
         if not ess > 0:
@@ -103,21 +151,27 @@ class Posterior:
         self.d, self.target, self.ess = d, target, float(ess)
         self.features = [i for i in range(d) if i != target]
         self.flevels = np.array([levels[i] for i in self.features])
+        if int(np.prod(self.flevels)) > MAX_CONFIGS:
+            raise InputError(f"active: the features have {int(np.prod(self.flevels))} configurations; at most "
+                             f"{MAX_CONFIGS} are scored")
         self.configs = np.array(list(itertools.product(*(range(k) for k in self.flevels))), dtype=np.int64)
-        self.graphs = hypotheses(d, target)
-        masks = (self.graphs.astype(np.int64) << np.arange(d)[None, :, None]).sum(axis=1)  # (G, d) parent bits
-        self.families = sorted({(v, int(m)) for row in masks for v, m in enumerate(row)})
-        index = {f: i for i, f in enumerate(self.families)}
-        self.family_of = np.array([[index[(v, int(m))] for v, m in enumerate(row)] for row in masks])
-        self.codes = {f: self._parent_code(f[1]) for f in self.families}
-        self.target_families = [i for i, (v, _) in enumerate(self.families) if v == target]
+        self.sets = parent_sets(n)
+        self.set_codes = [self._code(int(m)) for m in self.sets]
+        self.dags = dags(n) if n <= MAX_DAG_FEATURES else None
+        if self.dags is not None:
+            masks = (self.dags.astype(np.int64) << np.arange(n)[None, :, None]).sum(axis=1)  # (H, n) parent bits
+            self.families = sorted({(v, int(m)) for row in masks for v, m in enumerate(row)})
+            index = {f: i for i, f in enumerate(self.families)}
+            self.family_of = np.array([[index[(v, int(m))] for v, m in enumerate(row)] for row in masks])
+            self.family_codes = [self._code(m) for _, m in self.families]
         self.seen = np.zeros(len(self.configs))
         self.tried = np.zeros(len(self.configs))
         self.moved = np.zeros(len(self.configs))
 
-    def _parent_code(self, mask: int) -> tuple[np.ndarray, int]:
-        """Each feature configuration's code among the configurations of the parents in ``mask``."""
-        cols = [self.features.index(i) for i in range(self.d) if mask >> i & 1]
+    def _code(self, mask: int) -> tuple[np.ndarray, int]:
+        """Each configuration's code among the configurations of the features in ``mask`` (bit k:
+        feature k), and their number."""
+        cols = [k for k in range(len(self.features)) if mask >> k & 1]
         if not cols:
             return np.zeros(len(self.configs), np.int64), 1
         sizes = tuple(int(self.flevels[c]) for c in cols)
@@ -136,38 +190,58 @@ class Posterior:
         self.tried[c] += 1
         self.moved[c] += moved
 
-    def _counts(self, f: int) -> np.ndarray:
-        v, _ = self.families[f]
-        code, q = self.codes[self.families[f]]
-        if v == self.target:
-            return np.stack([np.bincount(code, self.tried - self.moved, q), np.bincount(code, self.moved, q)], 1)
-        r = int(self.flevels[self.features.index(v)])
-        child = self.configs[:, self.features.index(v)]
-        return np.bincount(code * r + child, self.seen, q * r).reshape(q, r)
+    def _target_counts(self, p: int) -> np.ndarray:
+        code, q = self.set_codes[p]
+        return np.stack([np.bincount(code, self.tried - self.moved, q), np.bincount(code, self.moved, q)], 1)
 
-    def log_posterior(self) -> np.ndarray:
-        """log P(G | D) of every hypothesis: the sum of its BDeu family scores, normalised."""
-        scores = np.array([bdeu(self._counts(f), self.ess) for f in range(len(self.families))])
-        logp = scores[self.family_of].sum(axis=1)
+    def target_log_posterior(self) -> np.ndarray:
+        """(P,): log P(parents of the target | D) of every parent set, the BDeu score of the target's
+        family on the pushes, normalised."""
+        logp = np.array([bdeu(self._target_counts(p), self.ess) for p in range(len(self.sets))])
         return logp - np.logaddexp.reduce(logp)
 
+    def feature_log_posterior(self) -> np.ndarray:
+        """(H,): log P(DAG of the features | D), the sum of its families' BDeu scores on every object
+        seen, normalised (``dags`` order)."""
+        if self.dags is None:
+            raise InputError(f"active: the features' DAGs are enumerated for at most {MAX_DAG_FEATURES} features")
+        scores = []
+        for (v, _), (code, q) in zip(self.families, self.family_codes):
+            r = int(self.flevels[v])
+            scores.append(bdeu(np.bincount(code * r + self.configs[:, v], self.seen, q * r).reshape(q, r), self.ess))
+        logp = np.array(scores)[self.family_of].sum(axis=1)
+        return logp - np.logaddexp.reduce(logp)
+
+    @property
+    def graphs(self) -> np.ndarray:
+        """(H * P, d, d): every hypothesis, DAG-major (the order of ``log_posterior``)."""
+        return np.array([_embed(h, int(m), self.d, self.target) for h in self.dags for m in self.sets])
+
+    def log_posterior(self) -> np.ndarray:
+        """(H * P,): log P(G | D) of every hypothesis, the sum of the two factors' log posteriors."""
+        return (self.feature_log_posterior()[:, None] + self.target_log_posterior()[None, :]).ravel()
+
+    def graph(self, h: int | None, p: int) -> np.ndarray:
+        """The (d, d) graph of feature DAG ``h`` (None: no feature edges) and parent set ``p``."""
+        return _embed(None if h is None else self.dags[h], int(self.sets[p]), self.d, self.target)
+
     def predictive(self) -> np.ndarray:
-        """(G, Q): P(target = 1 | configuration, D, G), the BDeu predictive (N_j1 + a_jk) / (N_j + a_j)
-        of the target's family in each graph."""
-        table = {}
-        for f in self.target_families:
-            n = self._counts(f)
-            q = len(n)
-            per_parent = (n[:, 1] + self.ess / (2 * q)) / (n.sum(axis=1) + self.ess / q)
-            table[f] = per_parent[self.codes[self.families[f]][0]]
-        return np.array([table[f] for f in self.family_of[:, self.target]])
+        """(P, Q): P(target = 1 | configuration, D, parent set), the BDeu predictive
+        (N_j1 + a_jk) / (N_j + a_j) of the target's family."""
+        out = np.empty((len(self.sets), len(self.configs)))
+        for p, (code, q) in enumerate(self.set_codes):
+            n = self._target_counts(p)
+            out[p] = ((n[:, 1] + self.ess / (2 * q)) / (n.sum(axis=1) + self.ess / q))[code]
+        return out
 
     def info_gain(self) -> np.ndarray:
         """(Q,): the expected reduction in the entropy of P(G | D) from pushing one object of each
         configuration c: H(P(G | D)) - sum_m P(m | c, D) H(P(G | D, (c, m))), where
         P(G | D, (c, m)) is proportional to P(G | D) P(m | c, D, G) (adding one pushed row multiplies
-        the marginal likelihood by its predictive) and P(m | c, D) = sum_G P(G | D) P(m | c, D, G)."""
-        post = np.exp(self.log_posterior())
+        the marginal likelihood by its predictive) and P(m | c, D) = sum_G P(G | D) P(m | c, D, G).
+        The push leaves the features' factor as it is, and the entropy of a product of independent
+        factors is the sum of theirs, so this is computed on the target's parent sets alone."""
+        post = np.exp(self.target_log_posterior())
         gain = entropy(post)
         moves = self.predictive()
         for p in (moves, 1.0 - moves):
@@ -176,14 +250,10 @@ class Posterior:
             gain = gain - mass * entropy(joint / mass, axis=0)
         return gain
 
-    def map_graph(self, logp: np.ndarray) -> int:
-        """The index of the MAP graph: the first (fewest edges) within ``TIE`` of the maximum."""
-        return int(np.flatnonzero(logp >= logp.max() - TIE)[0])
-
-    def belief_mind(self, g: int) -> np.ndarray:
-        """(Q,): the digital mind's belief under graph g, Beta(1, 1) means (1 + moved) / (2 + tried)
-        over the configurations of g's parents of the target."""
-        code, q = self.codes[self.families[self.family_of[g, self.target]]]
+    def belief_mind(self, p: int) -> np.ndarray:
+        """(Q,): the digital mind's belief under parent set p, Beta(1, 1) means (1 + moved) / (2 + tried)
+        over the configurations of p."""
+        code, q = self.set_codes[p]
         return ((1 + np.bincount(code, self.moved, q)) / (2 + np.bincount(code, self.tried, q)))[code]
 
 
@@ -254,13 +324,11 @@ def _world(name: str, params: str, target: str) -> tuple[universes.Universe, lis
     u = universes.get(name, **json.loads(params))
     if target not in u.observed:
         raise InputError(f"--target {target}: not an observed variable of {name}; expected one of {u.observed}")
-    if len(u.observed) > MAX_NODES:
-        raise InputError(f"active: the exact posterior enumerates DAGs for at most {MAX_NODES} observed variables; "
-                         f"{name} has {len(u.observed)}")
     if any(k == "continuous" for k in u.kinds.values()):
         raise InputError(f"active: universe {name} has continuous variables; the exact posterior needs discrete ones")
     truth = u.true_adjacency()
     t = u.observed.index(target)
+    Posterior([u.levels[c] for c in u.observed], t)  # the sizes it can enumerate
     if truth[t].any():
         raise InputError(f"active: in {name} the target {target} has children; the hypotheses are target-sink DAGs")
     features = [c for c in u.observed if c != target]
@@ -279,10 +347,11 @@ def _objects(task: Task) -> Iterator[tuple[np.ndarray, int]]:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Run one dataset: the pool, then ``pushes`` pushes chosen by the strategy; one row per number
-    of pushes (0 to ``pushes``) with the MAP graph's SHD, its SHD on the edges into the target (the
-    part that pushes inform: the features' edges are learned from what the camera sees, the same
-    for every strategy), both belief errors, the posterior's
-    entropy and MAP probability, and the object pushed (a pure function of the task)."""
+    of pushes (0 to ``pushes``) with the MAP graph's SHD (NaN beyond ``MAX_DAG_FEATURES`` features),
+    its SHD on the edges into the target (the part that pushes inform: the features' edges are
+    learned from what the camera sees, the same for every strategy), both belief errors, the
+    entropy of the target's parent sets and the probability of the MAP set, and the object pushed
+    (a pure function of the task)."""
     u, features, truth, p_true = _world(task.universe, task.universe_params, task.target)
     post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
     rng = data.rng(data.cell_seed(task.root, "active-strategy", task.universe, task.universe_params,
@@ -293,8 +362,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         x, m = next(stream)
         pool_c[i], pool_m[i] = post.config(x), m
         post.see(pool_c[i])
-    shd: dict[int, float] = {}
-    into: dict[int, float] = {}
+    shd: dict[tuple[int, int], float] = {}
     world_seed = data.seed_id(data.cell_seed(task.root, "active-objects", task.universe, task.universe_params,
                                              task.replicate, 0))
     rows = []
@@ -307,19 +375,20 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             x, m = next(stream)
             pool_c[i], pool_m[i] = post.config(x), m
             post.see(pool_c[i])
-        logp = post.log_posterior()
-        g = post.map_graph(logp)
-        if g not in shd:
-            shd[g] = metrics.evaluate(truth, post.graphs[g], with_sid=False)["shd"]
-            into[g] = float((post.graphs[g][:, post.target] != truth[:, post.target]).sum())
-        bayes = np.exp(logp) @ post.predictive()
-        parents = [u.observed[i] for i in np.flatnonzero(post.graphs[g][:, post.target])]
+        logp = post.target_log_posterior()
+        p = first_max(logp)
+        h = first_max(post.feature_log_posterior()) if post.dags is not None else -1
+        if (h, p) not in shd:
+            shd[h, p] = metrics.evaluate(truth, post.graph(h, p), with_sid=False)["shd"] if h >= 0 else math.nan
+        into = post.graph(None, p)[:, post.target]
+        parents = [u.observed[i] for i in np.flatnonzero(into)]
         rows.append({"cell": task.key(t), "universe": task.universe, "universe_params": task.universe_params,
                      "learner": task.strategy, "learner_params": "{}", "n": t, "replicate": task.replicate,
-                     "restart": 0, "seed": world_seed, "error": "", "shd": shd[g], "shd_target": into[g],
-                     "belief_error": float(np.abs(post.belief_mind(g) - p_true).mean()),
-                     "belief_error_bayes": float(np.abs(bayes - p_true).mean()),
-                     "entropy": float(entropy(np.exp(logp))), "map_probability": float(np.exp(logp[g])),
+                     "restart": 0, "seed": world_seed, "error": "", "shd": shd[h, p],
+                     "shd_target": float((into != truth[:, post.target]).sum()),
+                     "belief_error": float(np.abs(post.belief_mind(p) - p_true).mean()),
+                     "belief_error_bayes": float(np.abs(np.exp(logp) @ post.predictive() - p_true).mean()),
+                     "entropy": float(entropy(np.exp(logp))), "map_probability": float(np.exp(logp[p])),
                      "map_parents": ",".join(parents), "pushed": pushed, "moved": moved})
     return rows
 

@@ -71,6 +71,9 @@ TARGETS = {"graph": "mean SHD 0", "parents": "mean SHD 0 into movability",
            "both_parents": "both (SHD 0 into movability, belief)"}
 
 
+WHOLE = ("graph", "both")  # the targets that need the whole graph's SHD
+
+
 def _ok(S: np.ndarray, P: np.ndarray, B: np.ndarray, target: str) -> np.ndarray:
     """Whether each point meets a target of ``TARGETS``: S the whole graph's SHD, P its SHD on the
     edges into the target, B a belief error (means over datasets, or one dataset's values)."""
@@ -80,7 +83,10 @@ def _ok(S: np.ndarray, P: np.ndarray, B: np.ndarray, target: str) -> np.ndarray:
 
 
 def _interval(values: np.ndarray) -> tuple[float, float]:
-    """The 95% percentile interval of bootstrap values, inf allowed (no interpolation)."""
+    """The 95% percentile interval of bootstrap values, inf allowed (no interpolation); a NaN value
+    (a ratio of two infinities) counts as inf, and all NaN gives NaN bounds."""
+    if np.isnan(values).all():
+        return math.nan, math.nan
     v = np.where(np.isnan(values), np.inf, values)
     return (float(np.quantile(v, 0.025, method="inverted_cdf")),
             float(np.quantile(v, 0.975, method="inverted_cdf")))
@@ -108,6 +114,10 @@ def pushes_needed(rows: pd.DataFrame, *, baseline: str = "random", n_boot: int =
                 mS, mP, mB = (counts @ X / K for X in (S, P, B))
                 found[s] = {}
                 for t in TARGETS:
+                    if t in WHOLE and np.isnan(S).all():  # the features' DAG was not enumerated
+                        nan = np.full(n_boot, math.nan)
+                        found[s][t] = (math.nan, nan, np.full(K, math.nan), 0, nan)
+                        continue
                     own = first_from(_ok(S, P, B, t))
                     per = np.minimum(own, budget)
                     found[s][t] = (float(first_from(_ok(S.mean(0), P.mean(0), B.mean(0), t))),
@@ -172,14 +182,14 @@ def _params(text: str) -> str:
 
 def curves_figure(part: pd.DataFrame, title: str) -> Figure:
     """SHD and both belief errors against pushes, one line per strategy, with 95% bands of the mean
-    over datasets (``stats.mean_interval``; SHD bounded by the pairs, errors by [0, 1])."""
+    over datasets (``stats.mean_interval``; an SHD bounded by its largest value in the run, an error
+    by [0, 1])."""
     strategies = list(dict.fromkeys(part["learner"]))
     colours = dict(zip(strategies, sns.color_palette("colorblind", len(strategies))))
     fig = Figure(figsize=(9.6, 6.6))
     axes = fig.subplots(2, 2).ravel()
-    top = max(float(part["shd"].max()), 1.0)
     for ax, (metric, name) in zip(axes, CURVES.items()):
-        bounds = (0.0, top) if metric.startswith("shd") else (0.0, 1.0)
+        bounds = (0.0, max(float(np.nan_to_num(part[metric].max())), 1.0)) if metric.startswith("shd") else (0.0, 1.0)
         for s in strategies:
             M = matrix(part[part["learner"] == s], metric)
             ci = np.array([stats.mean_interval(M[:, t], bounds=bounds, n_boot=500)[1:] for t in range(M.shape[1])])

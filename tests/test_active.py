@@ -161,7 +161,6 @@ def test_run_resumes_and_does_not_depend_on_the_backend(tmp_path):
 @pytest.mark.parametrize("kwargs,message", [
     ({"strategies": ["greedy"]}, "unknown strategy"),
     ({"pool": 0}, "--pool"),
-    ({"universes": [("sar-large", {})]}, "at most 4"),
     ({"universes": [("sar-continuous", {})]}, "continuous"),
     ({"target": "texture"}, "has children"),
     ({"target": "colour"}, "not an observed variable"),
@@ -170,6 +169,20 @@ def test_bad_input_is_an_input_error(kwargs, message):
     base = {"universes": [("sar-imbalanced", {})], "strategies": ["random"], "pushes": 5, "datasets": 1}
     with pytest.raises(InputError, match=message):
         active.ActiveSpec(**{**base, **kwargs}).tasks()
+
+
+def test_sizes_beyond_the_enumeration_are_input_errors():
+    with pytest.raises(InputError, match="at most 10 features"):
+        active.Posterior([2] * 12, 11)
+    with pytest.raises(InputError, match="at most 4 features"):
+        active.Posterior([2] * 6, 5).feature_log_posterior()
+
+
+def test_more_features_than_dags_enumerated_score_the_parents_only():
+    rows = active.run_task(active.Task(0, "sar-large", '{"flip":0.0}', "info-gain", 0, 12, 8, "movability", 1.0))
+    assert all(math.isnan(r["shd"]) for r in rows)
+    assert rows[0]["shd_target"] == 3  # no push yet: no parent, three missing
+    assert rows[0]["entropy"] == pytest.approx(math.log(1024)) and rows[-1]["entropy"] < rows[0]["entropy"]
 
 
 def test_first_from_needs_the_target_to_hold_to_the_end():
