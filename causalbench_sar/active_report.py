@@ -228,6 +228,11 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
         f"(mean over datasets: SHD 0, belief error below {TOL:g}; 'never' if not by the last push). "
         "Brackets: 95% percentile bootstrap over datasets, paired by dataset across strategies "
         f"({N_BOOT} resamples); the per-dataset mean counts a dataset that never gets there at the budget.",
+        "Mean SHD 0 needs every dataset at SHD 0, so the mean-curve pushes are a maximum over datasets, and a "
+        "bootstrap cannot resample above the largest value: those upper bounds understate. The per-dataset "
+        "means are averages, whose intervals hold; read their ratios to random.",
+        "The features' edges are learned from what the camera sees, the same objects for every strategy; only "
+        "the edges into movability depend on the pushes.",
     ])
     sections = [("Pushes needed", intro + "".join(
         f"<h3>Belief: {name}</h3>" + table(display_table(result, b)) for b, name in BELIEFS.items()))]
