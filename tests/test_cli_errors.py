@@ -207,6 +207,19 @@ def test_fit_max_iter_beyond_the_compiled_integer(tmp_path):
     pd.DataFrame({"a": [0.0, 1.0, 2.0], "b": [1.0, 0.0, 2.0]}).to_csv(path, index=False)
     line = one_line_error(run_cli("fit", str(path), "-l", "notears-linear:max_iter=100000000000000000000"))
     assert "max_iter must be an integer" in line and "100000000000000000000" in line
+    res = run_cli("fit", str(path), "-l", "notears-linear", "-p", "max_iter=100000000000000000000")  # the old flag
+    errors = [line for line in res.stderr.splitlines() if line.startswith("causalbench: error: ")]
+    assert res.returncode == 2 and len(errors) == 1 and "max_iter" in errors[0] and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("name", ["notears-linear", "notears-lasso", "notears-mixed"])
+def test_the_compiled_notears_learners_refuse_max_iter_beyond_int64(name):
+    from causalbench_sar.errors import InputError
+    from causalbench_sar.learners import learner_class
+
+    with pytest.raises(InputError, match="max_iter must be at most 9223372036854775807"):
+        learner_class(name)(max_iter=2**63)
+    assert learner_class(name)(max_iter=2**63 - 1).max_iter == 2**63 - 1
 
 
 def test_rl_immovable_penalty_help_and_check_agree():

@@ -61,6 +61,8 @@ def fit_edges(Z: np.ndarray, allowed: np.ndarray, kinds: list[str], *, lam: floa
 
 def _check_schedule(name: str, max_iter: Any, h_tol: Any) -> None:
     check_int(name, "max_iter", max_iter)
+    if max_iter > np.iinfo(np.int64).max:  # the compiled solver counts its steps in an int64
+        raise InputError(f"{name}: max_iter must be at most {np.iinfo(np.int64).max}, got {max_iter}")
     check_number(name, "h_tol", h_tol, strict=True)
 
 
