@@ -60,6 +60,7 @@ from gymnasium import spaces
 from stable_baselines3 import A2C
 from stable_baselines3.common.buffers import DictRolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import DictRolloutBufferSamples
 
@@ -660,6 +661,7 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
             done = spec.stop_after > 0 and run.hits >= spec.stop_after
             if not done and timesteps > start:
                 callbacks = [online, evaluator] if online is not None else [evaluator]
+                model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default makes a /tmp/SB3-* folder per learn()
                 model.learn(timesteps - start, callback=callbacks, reset_num_timesteps=not resumed)
             elif start not in run.evaluated:
                 run.evaluate(model, start, 0, 0)
