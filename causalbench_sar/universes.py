@@ -679,10 +679,13 @@ def _dataset(params: dict, where: str) -> dict:
     ``reverse`` lists edges ``"A->B"`` of the loaded graph to turn round (corrections)."""
     if params["dataset"] not in DATASETS:
         raise InputError(f"{where}: parameter dataset must be one of {list(DATASETS)}, got {params['dataset']!r}")
+    reverse = params.get("reverse", [])
+    if not isinstance(reverse, list) or not all(isinstance(e, str) and "->" in e for e in reverse):
+        raise InputError(f"{where}: parameter reverse must be a list of edges \"A->B\", got {reverse!r}")
     frame, graph = _load_dataset(params["dataset"])
     columns = [str(c) for c in frame.columns]
     graph = graph.copy()
-    for edge in params.get("reverse", []):
+    for edge in reverse:
         a, _, b = edge.partition("->")
         if not graph.has_edge(a, b):
             raise InputError(f"{where}: parameter reverse names {edge!r}, not an edge of the loaded graph")

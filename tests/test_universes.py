@@ -288,3 +288,12 @@ def test_sar_continuous_description_states_the_rule_its_data_follow():
     # the rule checked on data in test_continuous_threshold_mechanism; the file sets threshold -2
     # on the score -1.5*roughness - mass, which the description must not call "below a threshold"
     assert "1.5*roughness + mass < 2" in universes.get("sar-continuous").description
+
+
+def test_family_parameters_of_the_wrong_type_are_named():
+    for name, params, message in [("sachs", {"reverse": 5}, "reverse must be a list of edges"),
+                                  ("sachs", {"dataset": "foo"}, "dataset must be one of"),
+                                  ("er-linear", {"graph_seed": -1}, "graph_seed must be an integer >= 0"),
+                                  ("er-linear", {"edges_per_node": True}, "edges_per_node must be a number > 0")]:
+        with pytest.raises(InputError, match=message):
+            universes.get(name, **params)
