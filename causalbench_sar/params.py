@@ -87,8 +87,9 @@ def parse_bool(value: Any, where: str) -> bool:
     raise InputError(f"{where}: expected true or false (also yes/no, 1/0), got {value!r}")
 
 
-def coerce_params(defaults: dict[str, Any], params: dict[str, Any], where: str) -> dict[str, Any]:
-    """Check parameters given as text or values against a constructor's defaults and return them typed.
+def coerce_params(defaults: dict[str, Any], params: dict[str, Any], name: str) -> dict[str, Any]:
+    """Check learner ``name``'s parameters, given as text or values, against its constructor's
+    defaults and return them typed; messages start with the name (``notears-linear: max_iter ...``).
 
     A parameter whose default is a bool must be a strict boolean (``parse_bool``); one whose
     default is an integer must be one (an integral float such as 1e3 becomes an int; above 64 bits,
@@ -101,8 +102,8 @@ def coerce_params(defaults: dict[str, Any], params: dict[str, Any], where: str) 
     out: dict[str, Any] = {}
     for key, value in params.items():
         if key not in defaults:
-            raise InputError(f"{where} has no parameter {key!r}; expected one of: {', '.join(defaults)}")
-        default, flag = defaults[key], f"{where}: {key}"
+            raise InputError(f"learner {name!r} has no parameter {key!r}; expected one of: {', '.join(defaults)}")
+        default, flag = defaults[key], f"{name}: {key}"
         if key in EDGE_PARAMS:
             value = parse_edges(value, flag)
         elif isinstance(default, bool):

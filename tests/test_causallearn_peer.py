@@ -125,7 +125,7 @@ def test_too_few_rows_is_an_input_error(name, rows, message):
     ("pc", {"alpha": 0}, "alpha"),
     ("pc", {"alpha": 1.5}, "alpha"),
     ("pc", {"indep_test": "pearson"}, "indep_test"),
-    ("pc", {"stable": "yes"}, "stable"),
+    ("pc", {"stable": "maybe"}, "stable"),
     ("ges", {"score_func": "bic"}, "score_func"),
     ("ges", {"max_p": -1}, "max_p"),
     ("ges", {"max_p": 1.5}, "max_p"),

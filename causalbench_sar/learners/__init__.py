@@ -57,7 +57,7 @@ def get(name: str, **params: Any) -> Learner:
 
 def coerce(name: str, params: dict[str, Any]) -> dict[str, Any]:
     """A learner's parameters checked against its defaults and typed (``params.coerce_params``)."""
-    return coerce_params(learner_class(name).param_defaults(), params, f"learner {name!r}")
+    return coerce_params(learner_class(name).param_defaults(), params, name)
 
 
 __all__ = ["ALIASES", "FitInfo", "Learner", "NotConvergedWarning", "check_data", "coerce", "get", "learner_class", "names"]
