@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from . import data, universes
@@ -93,6 +94,14 @@ def _print_table(table: Table) -> None:
     Console(file=out.file, width=max(natural, out.width)).print(table)
 
 
+def _add_row(table: Table, values: Any) -> None:
+    """Add a row of values as plain text (``_shown``): names, paths and messages are never read as
+    rich markup."""
+    from rich.text import Text
+
+    table.add_row(*(Text(_shown(v)) for v in values))
+
+
 def _shown(value: Any) -> str:
     """A table cell: integers without ".0", missing values (None, NaN, NA) as "-"."""
     if value is None or value is pd.NA or (isinstance(value, float) and np.isnan(value)):
@@ -155,21 +164,22 @@ def universes_show(spec: str = typer.Argument(..., help="NAME[:key=value,...], o
     if as_json:
         _emit(summary)
         return
-    out.print(f"[bold]{summary['name']}[/bold]  {summary['description']}")
+    out.print(f"[bold]{escape(summary['name'])}[/bold]  {escape(summary['description'])}")
     table = _table("variable", "kind", "levels", "hidden", "mechanism")
     for v in summary["variables"]:
         m = v["mechanism"]
         mech = "root" if m is None else f"{m['kind']}({', '.join(m['parents'])})" + (f" flip={m['flip']}" if m["flip"] else "")
-        table.add_row(v["name"], v["kind"], str(v["levels"] or ""), "yes" if v["hidden"] else "", mech)
+        table.add_row(escape(v["name"]), v["kind"], str(v["levels"] or ""), "yes" if v["hidden"] else "", escape(mech))
     _print_table(table)
-    out.print("true edges: " + (", ".join(f"{a} -> {b}" for a, b in summary["true_edges"]) or "none"))
+    out.print("true edges: " + (", ".join(f"{a} -> {b}" for a, b in summary["true_edges"]) or "none"), markup=False)
 
 
 @universes_app.command("validate")
 def universes_validate(path: Path = typer.Argument(..., help="A universe TOML file.")) -> None:
     """Check a universe file and draw a few rows from it; errors name the file and the field."""
     u = universes.validate_file(path)
-    out.print(f"{path}: ok ({u.name}, {len(u.variables)} variables, {int(u.true_adjacency().sum())} true edges)")
+    out.print(f"{path}: ok ({u.name}, {len(u.variables)} variables, {int(u.true_adjacency().sum())} true edges)",
+              markup=False)
 
 
 @app.command()
@@ -188,7 +198,7 @@ def generate(spec: str = typer.Argument(..., help="NAME[:key=value,...], or a un
         df.to_csv(sys.stdout, index=False)
     else:
         data.write_table(df, out_path)
-        out.print(f"wrote {len(df)} rows x {df.shape[1]} columns to {out_path}")
+        out.print(f"wrote {len(df)} rows x {df.shape[1]} columns to {out_path}", markup=False)
 
 
 @app.command("metrics")
@@ -275,7 +285,7 @@ def fit(path: Path = typer.Argument(..., help="Data file, .csv or .parquet."),
     if edges:
         table = _table("from", "to", "weight")
         for e in edges:
-            table.add_row(e["from"], e["to"], f"{e['weight']:+.4g}")
+            _add_row(table, (e["from"], e["to"], f"{e['weight']:+.4g}"))
         _print_table(table)
     out.print(f"{len(edges)} edge(s) kept by {name}" + (f"; matrix written to {out_path}" if out_path else ""),
               markup=False)
@@ -395,7 +405,7 @@ def scale(universe: str = typer.Option("paper-scaling", "--universe", "-u", help
         return
     table = _table(*map(str, result.columns))
     for row in result.itertuples(index=False):
-        table.add_row(*map(_shown, row))
+        _add_row(table, row)
     _print_table(table)
 
 
@@ -411,7 +421,7 @@ def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to l
         return
     table = _table(*df.columns)
     for row in df.itertuples(index=False):
-        table.add_row(*map(_shown, row))
+        _add_row(table, row)
     _print_table(table)
 
 

@@ -373,3 +373,15 @@ def test_debug_shows_the_traceback_wherever_it_is_given(args):
 def test_debug_is_a_documented_global_option():
     res = run_cli("--help")
     assert res.returncode == 0 and "--debug" in res.stdout
+
+
+def test_show_prints_a_universe_file_s_text_as_written(tmp_path):
+    # rich markup in a user's names and description: shown literally, never a MarkupError
+    path = tmp_path / "marks.toml"
+    path.write_text('name = "m"\ndescription = "see [/docs] and [b]x"\n[[variables]]\nname = "[/a]"\n'
+                    'kind = "binary"\n[[variables]]\nname = "b"\nkind = "binary"\n'
+                    'mechanism = { kind = "copy", parents = ["[/a]"] }\n')
+    res = run_cli("universes", "show", str(path))
+    assert res.returncode == 0, res.stderr
+    assert "see [/docs] and [b]x" in res.stdout and "copy([/a])" in res.stdout
+    assert "true edges: [/a] -> b" in res.stdout
