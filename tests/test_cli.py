@@ -236,7 +236,7 @@ def test_runs_list_integers_missing_values_corrupt_runs_and_full_names(tmp_path)
     from causalbench_sar import runs
 
     assert "--root /nonexistent: no such folder" in one_line_error(run_cli("runs", "list", "--root", "/nonexistent"))
-    name = "a-rather-long-run-directory-name-that-must-never-be-cut-short"
+    name = "a-rather-long-run-directory-[/b]-name-that-must-never-be-cut-short"  # and is not rich markup
     assert small_curve(tmp_path / name, "--no-report").returncode == 0
     runs.RunStore(tmp_path / "bare", "curve", {"seed": 0}).finish()  # no expected cells
     (tmp_path / "broken").mkdir()
@@ -244,6 +244,7 @@ def test_runs_list_integers_missing_values_corrupt_runs_and_full_names(tmp_path)
     res = run_with({"COLUMNS": "80"}, "runs", "list", "--root", str(tmp_path))
     assert res.returncode == 0, res.stderr
     assert "…" not in res.stdout and "nan" not in res.stdout and ".0 " not in res.stdout
+    assert str(tmp_path / name) in res.stdout  # whole, on one line, off a terminal
     assert "corrupt" in res.stdout or "unreadab" in res.stdout
     listed = json.loads(run_cli("runs", "list", "--root", str(tmp_path), "--json").stdout)
     by_dir = {r["run_dir"]: r for r in listed}
