@@ -547,8 +547,9 @@ def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discov
 
 rl_app = typer.Typer(cls=_Group, help="Train an A2C agent in the SAR env (no subcommand), or evaluate a trained one.")
 app.add_typer(rl_app, name="rl")
-ScenarioOpt = Annotated[str, typer.Option("--scenario", help="sar-camera (camera, random sides, features shown) "
-                                          "or paper (the paper's world and A2C).")]
+ScenarioOpt = Annotated[str, typer.Option("--scenario", help="sar-camera (camera, random sides, features shown "
+                                          "to every agent), sar-blind (the policy sees the belief, not the features; "
+                                          "a bump costs a step) or paper (the paper's world and A2C).")]
 
 
 @rl_app.callback(invoke_without_command=True)

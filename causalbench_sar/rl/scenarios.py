@@ -19,6 +19,10 @@ settings override them. ``rl`` and ``tie`` default to ``sar-camera``; ``reproduc
   A2C takes more, smaller updates than the paper's (``a2c``) so that it learns within the
   default ``tie`` budget, and evaluation uses 256 fixed episodes. How each value was chosen is
   in the README's RL section.
+* ``sar-blind``: ``sar-camera`` with the policy blind to the feature channels, so what is movable
+  reaches it only through the belief (the paper's architecture: the digital mind reads the
+  features, the policy reads the mind), and each immovable bump costs one extra step
+  (``bump_steps`` 1), so a wasted push costs time. The none agent must find an entrance by trying.
 """
 from __future__ import annotations
 
@@ -50,6 +54,14 @@ SCENARIOS: dict[str, Scenario] = {
         "agent and the belief to the causal ones; A2C with more, smaller updates; 256 evaluation episodes.",
         "paper-3var-two-parents",
         {"view_radius": 3, "random_sides": True, "show_features": True, "immovable_penalty": 0.0,
+         "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
+         "eval_episodes": 256, "stop_after": 0},
+        tie_timesteps=500_000, rate=3_800.0),
+    "sar-blind": Scenario(
+        "sar-camera with the policy blind to the raw features (movability reaches it only as the digital mind's "
+        "belief, the paper's architecture) and a wasted push costing one extra step (bump_steps 1).",
+        "paper-3var-two-parents",
+        {"view_radius": 3, "random_sides": True, "show_features": False, "immovable_penalty": 0.0, "bump_steps": 1,
          "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
          "eval_episodes": 256, "stop_after": 0},
         tie_timesteps=500_000, rate=3_800.0),
