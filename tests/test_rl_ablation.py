@@ -119,6 +119,19 @@ def test_causal_value_is_paired_by_seed():
     assert tied.loc["timesteps_to_0.9", "verdict"] == "no significant difference"
 
 
+def test_pays_judges_three_outcomes_at_a_familywise_level():
+    rows = _rows([500] * 5, [500] * 5)                    # same learning speed on every seed
+    oracle = rows["agent"] == "oracle"
+    rows.loc[oracle, "final_mgr"] = [0.89, 0.88, 0.89, 0.88, 0.89]
+    rows.loc[~oracle, "final_mgr"] = [0.84, 0.83, 0.85, 0.84, 0.80]
+    assert analysis.pays(rows) == ["final MGR"]
+    # a gap significant at 95% alone (t = 3.3 on 4 df) but not at the Bonferroni level 98.3%
+    rows.loc[oracle, "final_mgr"] = 0.85 + np.array([0.5, 2, 3, 0.5, 2]) / 100
+    rows.loc[~oracle, "final_mgr"] = 0.85
+    assert analysis.causal_value(rows).set_index("column").loc["final_mgr", "verdict"] == "oracle better"
+    assert analysis.pays(rows) == []
+
+
 def test_never_reached_counts_as_the_budget():
     rows = _rows([200, 300], [np.nan, np.nan])
     assert (analysis.censored(rows).loc[rows["agent"] == "none", "timesteps_to_0.9"] == 1000).all()

@@ -27,6 +27,9 @@ VALUE_OUTCOMES: tuple[tuple[str, str, int], ...] = (
     ("mgr_auc", "MGR learning-curve AUC (normalised)", 1), ("final_mgr", "final MGR", 1),
     ("final_mtt", "final MTT", -1), ("final_mii", "final MII", -1))
 """(column, label, sign): sign +1 where higher is better, -1 where lower is better."""
+HEADLINE = (T_TARGET, "mgr_auc", "final_mgr")
+"""The outcomes on which "causal knowledge pays" is judged: learning speed (timesteps to the
+target, the normalised AUC) and what was learned (final MGR)."""
 
 
 def censored(rows: pd.DataFrame) -> pd.DataFrame:
@@ -51,18 +54,20 @@ def _ci(mean: float, lo: float, hi: float, digits: int = 3) -> str:
     return f"{mean:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
 
 
-def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> pd.DataFrame:
-    """Agent ``a`` against ``b`` on each outcome: means with 95% t intervals over seeds, the
-    paired difference ``a - b`` with its interval, and whether ``a`` is significantly better
-    (the interval excludes 0 on the better side), worse, or neither."""
+def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none", level: float = 0.95,
+                 outcomes: Sequence[str] | None = None) -> pd.DataFrame:
+    """Agent ``a`` against ``b`` on each outcome (or those in ``outcomes``): means with 95% t
+    intervals over seeds, the paired difference ``a - b`` with its interval at ``level``, and
+    whether ``a`` is significantly better (the interval excludes 0 on the better side), worse,
+    or neither."""
     data = censored(rows)
     out = []
     for column, label, sign in VALUE_OUTCOMES:
-        if column not in data:
+        if column not in data or (outcomes is not None and column not in outcomes):
             continue
         xa, xb = _by_seed(data, a, column), _by_seed(data, b, column)
         common = xa.index.intersection(xb.index)
-        diff = stats.paired_difference(xa[common].to_numpy(), xb[common].to_numpy())
+        diff = stats.paired_difference(xa[common].to_numpy(), xb[common].to_numpy(), level)
         verdict = "no significant difference"
         if math.isfinite(diff[1]) and (diff[1] > 0 or diff[2] < 0):
             better = (diff[1] > 0) == (sign > 0)
@@ -71,6 +76,14 @@ def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> pd.D
                     f"{a} - {b}": _ci(*diff), "seeds": len(common), "verdict": verdict,
                     "column": column, "diff": diff[0], "low": diff[1], "high": diff[2]})
     return pd.DataFrame(out)
+
+
+def pays(rows: pd.DataFrame, a: str = "oracle", b: str = "none", level: float = 0.95) -> list[str]:
+    """The ``HEADLINE`` outcomes on which ``a`` beats ``b`` with familywise confidence ``level``
+    over the three: each paired interval at ``1 - (1 - level) / 3`` (Bonferroni), so judging
+    "causal knowledge pays" on any of them keeps the 5% error rate. Empty when none excludes 0."""
+    value = causal_value(rows, a, b, 1 - (1 - level) / len(HEADLINE), HEADLINE)
+    return list(value.loc[value["verdict"] == f"{a} better", "outcome"]) if len(value) else []
 
 
 def time_reduction(rows: pd.DataFrame, a: str = "oracle", b: str = "none") -> tuple[float, float, float]:

@@ -650,15 +650,16 @@ def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
     ablation of the trained oracle, and the runs that learned nothing measurable (in a note)."""
     value = analysis.causal_value(rows)
     lines: list[str] = []
-    headline = value[value["column"].isin([analysis.T_TARGET, "mgr_auc"])] if len(value) else value
-    if not (bool(len(headline)) and (headline["verdict"] == "oracle better").any()):
+    won = analysis.pays(rows)
+    if not won:
         lines.append("In this scenario causal knowledge shows no measurable value, so SHD cannot tie to outcome here: "
-                     "the oracle does not beat the none agent on timesteps to MGR 0.9 or on MGR AUC (the 95% "
-                     "intervals of the paired differences over seeds include 0 or favour none).")
+                     f"the oracle does not beat the none agent on timesteps to MGR {TARGET_MGR:g}, MGR AUC or final "
+                     "MGR (the paired intervals over seeds, Bonferroni-adjusted to 95% over the three, include 0 or "
+                     "favour none).")
     else:
-        won = " and ".join(headline.loc[headline["verdict"] == "oracle better", "outcome"])
-        lines.append(f"Causal knowledge pays here: the oracle beats the none agent on {won} (the 95% interval of "
-                     "the paired difference over seeds excludes 0).")
+        lines.append(f"Causal knowledge pays here: the oracle beats the none agent on {' and '.join(won)} (the "
+                     "paired interval over seeds, Bonferroni-adjusted to 95% over timesteps to the target, AUC and "
+                     "final MGR, excludes 0).")
     reached = rows[rows["agent"].isin(["oracle", "none"])][analysis.T_TARGET].notna()
     red = analysis.time_reduction(rows)
     if reached.any() and math.isfinite(red[0]):
