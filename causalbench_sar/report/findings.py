@@ -155,13 +155,13 @@ def key_findings(found: Runs, summary: pd.DataFrame, every: pd.DataFrame, target
 def reading_guide(found: Runs, summary: pd.DataFrame, metric_names: Sequence[str],
                   paper: Mapping[str, Any] | None, min_success: int | None) -> str:
     """The one explanation of the data, every metric shown, the baselines, intervals and marks."""
-    need = "every dataset" if min_success is None else f"at least {min_success} datasets"
+    short = "not every dataset was fitted" if min_success is None else f"fewer than {min_success} datasets were fitted"
     pairs = [(m, METRIC_WHAT[m]) for m in metric_names if m in METRIC_WHAT]
     pairs += [(b, BASELINES[b]) for b in BASELINES if b in set(summary["learner"])]
     pairs += [("beats", f"a mean better than the baseline's at the same n (by more than {TIE:g}); equal means tie"),
               ("bands, [a, b]", CI_NOTE),
-              ("x, hollow", f"x: a fit failed at that n; hollow: fewer than {need} fitted, so the point is left out "
-                            "of first n and stable n")]
+              ("x, hollow", f"x: a fit failed at that n (at the bottom of the axes: every fit); hollow: {short}, so "
+                            "the point is left out of first n and stable n")]
     notes = [standardization(found.manifests)[0]]
     keyed = summary[["U", "universe", "universe_params"]].drop_duplicates()
     for U, u, up in keyed.itertuples(index=False):
