@@ -459,11 +459,13 @@ def _check_discovery_run(run_dir: Path) -> None:
             continue  # a corrupt manifest is reported by the report itself, or by runs list
         if kind == "rl":
             raise InputError(f"{path.parent}: a single RL training run (kind 'rl'); report reads sweeps (curve, "
-                             "scale, reproduce discovery) and RL collections (tie, reproduce rl); evaluate this "
+                             "scale, reproduce discovery), active runs and RL collections (tie, reproduce rl); "
+                             "evaluate this "
                              f"run with: causalbench rl evaluate {path.parent}")
-        if kind not in DISCOVERY_KINDS and kind not in RL_KINDS:
-            raise InputError(f"{path.parent}: a run of kind {kind!r}, which has no report; report reads "
-                             f"kinds {', '.join(DISCOVERY_KINDS + RL_KINDS)}")
+        if kind not in DISCOVERY_KINDS:
+            raise InputError(f"{path.parent}: a run of kind {kind!r} among discovery runs; report reads an active, "
+                             "tie or reproduce-rl run by itself, and curve, scale and reproduce-discovery runs "
+                             "(also several below one folder)")
     stores = sorted(p.parent for p in run_dir.glob(f"**/{runs.RESULTS}"))
     if not stores:
         raise InputError(f"{run_dir}: no run found (no {runs.RESULTS} in it or below it)")
@@ -492,6 +494,11 @@ def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
         from .rl import tie as tie_
 
         index = tie_.write_report(run_dir, target)
+    elif manifest.get("kind") == "active":
+        from . import active_report
+
+        runs.check_store(run_dir, "no report was written")
+        index = active_report.write_report(run_dir, target)
     else:
         from . import report
 

@@ -287,3 +287,14 @@ def test_fit_takes_the_learner_grammar_and_writes_the_matrix_metrics_reads(tmp_p
     assert "deprecated" in res.stderr
     line = one_line_error(run_cli("fit", str(data_file), "-l", "empty:required_edges=shape"))
     assert "required_edges: expected edges FROM->TO" in line
+
+
+def test_report_of_an_active_run_writes_its_own_report_in_run_dir_report(tmp_path):
+    run_dir = tmp_path / "act"
+    res = run_cli("active", "-s", "random", "--pushes", "5", "--datasets", "2", "-j", "1", "--run-dir", str(run_dir),
+                  "--no-report")
+    assert res.returncode == 0, res.stderr
+    res = run_cli("report", str(run_dir))
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == f"report: {run_dir / 'report' / 'index.html'}"
+    assert "pushes" in (run_dir / "report" / "index.html").read_text().lower()
