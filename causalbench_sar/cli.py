@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any, NoReturn, Optional
 
 import numpy as np
 import pandas as pd
@@ -730,8 +730,8 @@ def active(universe: str = typer.Option("sar-imbalanced", "--universe", "-u",
 
 
 _STATE = {"debug": False}
-BUG = ("this is a bug in causalbench, not in your input: please report it with the command you ran and the "
-       "output of the same command with --debug")
+BUG = ("this is a bug in causalbench, not in your input: please report it on the project's issue tracker, with "
+       "the command you ran and the output of the same command with --debug")
 
 
 @app.callback()
@@ -747,7 +747,7 @@ def _bug(exc: BaseException) -> str:
     return f"internal error: {text if len(text) <= 300 else text[:297] + '...'}; {BUG}"
 
 
-def _fail(message: str, code: int) -> None:
+def _fail(message: str, code: int) -> NoReturn:
     """Print the traceback of the exception being handled when --debug is on, then ``message``
     on one line of stderr, and exit with ``code``."""
     if _STATE["debug"]:
