@@ -25,10 +25,23 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest
 
-bench: setup
-	$(BIN)/python -m pytest tests/benchmarks --benchmark-enable --benchmark-only --benchmark-autosave
+# Benchmarks timed by CPU (this process's CPU seconds, one BLAS/OpenMP/rayon thread), so other
+# processes on the machine do not count; at least 20 rounds after 3 warm-up rounds, so that a cold
+# first call (lazy imports) cannot cut a benchmark to pytest-benchmark's 5. BENCH picks files or
+# tests, e.g.
+#   make bench BENCH="tests/benchmarks/bench_env.py tests/benchmarks/bench_sweep.py"
+# CAUSALBENCH_BENCH_SLOWDOWN=2 make bench (test-only) runs every timed function twice per call:
+# bench-check must then fail.
+BENCH ?= tests/benchmarks
+BENCH_THREADS := OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 RAYON_NUM_THREADS=1
 
-# Gate the newest `make bench` run on tests/benchmarks/baseline.json (ratios to the reference loop).
+bench: setup
+	$(BENCH_THREADS) $(BIN)/python -m pytest $(BENCH) --benchmark-enable --benchmark-only --benchmark-autosave \
+	    --benchmark-timer time.process_time --benchmark-min-rounds 20 --benchmark-warmup on \
+	    --benchmark-warmup-iterations 3
+
+# Gate the newest `make bench` run on tests/benchmarks/baseline.json (fastest rounds as ratios to the
+# reference loop's, both by CPU time).
 bench-check: setup
 	$(BIN)/python tests/benchmarks/check.py
 
