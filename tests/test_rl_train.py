@@ -163,7 +163,7 @@ def test_tie_writes_rows_checks_and_a_report(tmp_path):
                   progress=False)
     notes = []
     rows = tie.tie("paper-2var-connected", [("empty", {})], announce=notes.append, **kwargs)
-    assert len(notes) == 1 and "8 A2C runs" in notes[0] and "min" in notes[0]
+    assert len(notes) == 1 and "8 A2C runs to do" in notes[0] and "min" in notes[0] and "stored" not in notes[0]
     assert sorted(rows["cell"]) == sorted(f"{a}-s{k}" for a in ("learned-n1", "learned-n8", "none", "oracle")
                                           for k in (0, 1))
     learned = rows[rows["agent"] == "learned"]
@@ -181,8 +181,9 @@ def test_tie_writes_rows_checks_and_a_report(tmp_path):
     for part in ("Tables I", "episode.png", "outcome-vs-shd.png", "Spearman"):
         assert part in html or (tmp_path / "tie" / "report" / part).exists()
     assert (tmp_path / "tie" / "report" / "episode.png").read_bytes()[:4] == b"\x89PNG"
-    again = tie.tie("paper-2var-connected", [("empty", {})], **kwargs)        # resumes: nothing to run
+    again = tie.tie("paper-2var-connected", [("empty", {})], announce=notes.append, **kwargs)  # resumes: nothing to run
     pd.testing.assert_frame_equal(again, rows)
+    assert notes[1].startswith("0 A2C runs to do") and "8 stored runs skipped" in notes[1]
     manifest = runs.read_manifest(tmp_path / "tie")
     assert manifest["history"][-1]["runs_run"] == 0
     assert json.dumps(manifest["spec"])

@@ -142,14 +142,14 @@ def trends(rows: pd.DataFrame) -> pd.DataFrame:
     out = []
     for x, xl in (("shd", "SHD of the learned graph"), ("belief_error", "belief error"), ("n", "discovery samples n")):
         for y, yl, _ in VALUE_OUTCOMES:
-            if y in (T_TARGET, "mgr_auc", "final_mii") and x in learned and y in learned:
+            if y in (*HEADLINE, "final_mii") and x in learned and y in learned:
                 rho = stats.spearman(learned[x].astype(float), learned[y].astype(float))
                 out.append({"x": xl, "outcome": yl, "Spearman rho": _ci(*rho, digits=2), "runs": len(learned),
                             "rho": rho[0], "low": rho[1], "high": rho[2]})
     return pd.DataFrame(out)
 
 
-def by_group(rows: pd.DataFrame, columns: Sequence[str] = (T_TARGET, "mgr_auc", "final_mii")) -> pd.DataFrame:
+def by_group(rows: pd.DataFrame, columns: Sequence[str] = (*HEADLINE, "final_mii")) -> pd.DataFrame:
     """Per agent, learner and n: runs, mean SHD, and each outcome's mean with its t interval."""
     data = censored(rows)
     keys = ["agent", data["learner"].fillna("–") if "learner" in data else None, data["n"].fillna(-1)]

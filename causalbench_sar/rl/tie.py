@@ -43,6 +43,7 @@ from .vec_env import SearchAndRescueVecEnv
 TARGET_MGR = analysis.TARGET_MGR
 OUTCOMES = ((analysis.T_TARGET, f"timesteps to MGR >= {TARGET_MGR:g} (lower is better)"),
             ("mgr_auc", "MGR learning-curve AUC (higher is better)"),
+            ("final_mgr", "final MGR (higher is better)"),
             ("final_mii", "final MII (lower is better)"))
 LABELS = {"oracle": "Causal (oracle)", "none": "Non-causal (none)", "learned": "Learned", "online": "Online"}
 
@@ -159,15 +160,18 @@ def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[
 def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], tasks: Sequence[RunTask], *,
                    backend: str = "local", jobs: int | None = None, scheduler: Any = None,
                    progress: bool | None = None, command: list[str] | None = None,
-                   notes: Sequence[str] = ()) -> pd.DataFrame:
+                   notes: Sequence[str] = (), announce: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Run the tasks not yet stored through the executor, committing each summary row as it
     arrives; return every stored row (``runs.load``). The spec's ``seeds`` may grow between
-    invocations: more seeds add runs, stored ones are kept."""
+    invocations: more seeds add runs, stored ones are kept. ``announce`` receives the plan of
+    the runs still to do (``plan_note``) before any starts."""
     store = runs.RunStore(run_dir, kind, spec, command=command, notes=notes, expected_cells=len(tasks),
                           extendable=("seeds",))
     try:
         done = store.done()
         todo = [t for t in tasks if t.key not in done]
+        if announce is not None:
+            announce(plan_note(todo, jobs, backend, stored=len(tasks) - len(todo)))
         with _progress(progress, len(tasks), len(tasks) - len(todo)) as advance:
             for _, row in executor.run_tasks(run_task, todo, backend=backend, jobs=jobs, scheduler=scheduler):
                 store.write([row])
@@ -278,9 +282,7 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
             tasks += [task("learned", k, f"{prefix}-n{n}-s{k}", lr, n) for n in samples]
     for t in {t.options["agent"] + str(t.options.get("learner")): t for t in tasks}.values():
         _check(t.options)
-    if announce is not None:
-        announce(plan_note(tasks, jobs, backend))
-    rows = run_collection(root, "tie", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler,
+    rows = run_collection(root, "tie", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler, announce=announce,
                           progress=progress, command=command)
     if report:
         write_report(root, root / "report")
@@ -293,16 +295,17 @@ DEFAULT_LEARNER: LearnerSpec = ("ges", {})
 (w_threshold 0.8) keeps SHD 2 up to n = 64 (README)."""
 
 
-def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str) -> str:
-    """The plan in one line with its estimated wall time: timesteps over the measured rate of one
-    run of its scenario (``Scenario.rate``, timesteps per second with evaluation and ablation,
-    on one core of this 2-core machine) and the parallel workers."""
+def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str, stored: int = 0) -> str:
+    """The plan in one line with its estimated wall time: the runs to do, their timesteps over the
+    measured rate of one run of their scenario (``Scenario.rate``, timesteps per second with
+    evaluation and ablation, on one core of this 2-core machine) and the parallel workers; and
+    how many runs are already stored (skipped)."""
     workers = jobs or executor.default_jobs()
     cost = sum(t.options["timesteps"] / scenarios.get(t.options.get("scenario", "paper")).rate for t in tasks)
     where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
-    return (f"{len(tasks)} A2C runs, {sum(t.options['timesteps'] for t in tasks):,} timesteps in all; estimated "
-            f"{cost / max(1, min(workers, len(tasks))) / 60:.0f} min on {workers} {where} "
-            "(stored runs are skipped).")
+    return (f"{len(tasks)} A2C runs to do, {sum(t.options['timesteps'] for t in tasks):,} timesteps in all; estimated "
+            f"{cost / max(1, min(workers, len(tasks))) / 60:.0f} min on {workers} {where}"
+            + (f"; {stored} stored runs skipped." if stored else "."))
 
 
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
@@ -417,7 +420,7 @@ def with_belief_error(rows: pd.DataFrame, root: Path) -> pd.DataFrame:
 
 
 def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str, binned: bool = False) -> Figure:
-    """Timesteps to MGR >= 0.9, MGR AUC and final MII of the learned runs against ``x`` (SHD or
+    """Timesteps to MGR >= 0.9, MGR AUC, final MGR and final MII of the learned runs against ``x`` (SHD or
     n): each run a dot, the mean per ``x`` with its 95% t interval over runs; the oracle and
     none agents as dashed lines with their 95% bands. Online runs (no fixed n) show on the SHD
     axis only if they carry one."""
