@@ -71,24 +71,10 @@ conftest = importlib.util.module_from_spec(conf_spec)
 conf_spec.loader.exec_module(conftest)
 
 
-class FakeFixture:
-    """Stands in for pytest-benchmark's fixture: runs the timed function once per call."""
-
-    enabled, extra_info = True, {}
-
-    def __call__(self, fn, *args, **kwargs):
-        return fn(*args, **kwargs)
-
-    def pedantic(self, target, args=(), kwargs=None, rounds=1):
-        return [target(*args, **(kwargs or {})) for _ in range(rounds)][-1]
-
-
-def test_the_slowdown_hook_repeats_the_timed_function_only(monkeypatch):
+def test_the_slowdown_hook_repeats_the_timed_function(monkeypatch):
     calls = []
-    slowed = conftest.Slowed(FakeFixture(), 2)
-    assert slowed(lambda k: calls.append(k) or k, 7) == 7 and calls == [7, 7]
-    assert slowed.pedantic(lambda: calls.append("p"), rounds=3) is None and calls.count("p") == 6
-    assert slowed.enabled and slowed.extra_info == {}
+    assert conftest.repeated(lambda k: calls.append(k) or k, 3)(7) == 7 and calls == [7, 7, 7]
+    assert issubclass(conftest.SlowedFixture, conftest.BenchmarkFixture)  # pytest-benchmark checks the class
     monkeypatch.setenv(conftest.SLOWDOWN_VAR, "2")
     assert conftest.slowdown() == 2
     monkeypatch.setenv(conftest.SLOWDOWN_VAR, "0")

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pytest_benchmark.fixture import BenchmarkFixture
 from pytest_benchmark.utils import load_timer
 
 REFERENCE_ROUNDS = 15
@@ -62,35 +63,37 @@ def slowdown() -> int:
     return int(value)
 
 
-class Slowed:
-    """A pytest-benchmark fixture whose timed function runs ``times`` times per call (the
-    ``CAUSALBENCH_BENCH_SLOWDOWN`` hook); everything else is the fixture's."""
+def repeated(fn: Callable[..., Any], times: int) -> Callable[..., Any]:
+    """``fn`` called ``times`` times per call (the result of the last call is returned)."""
+    def run(*args: Any, **kwargs: Any) -> Any:
+        for _ in range(times - 1):
+            fn(*args, **kwargs)
+        return fn(*args, **kwargs)
+    return run
 
-    def __init__(self, fixture: Any, times: int) -> None:
-        self._fixture, self._times = fixture, times
 
-    def _repeat(self, fn: Callable[..., Any]) -> Callable[..., Any]:
-        def repeated(*args: Any, **kwargs: Any) -> Any:
-            for _ in range(self._times - 1):
-                fn(*args, **kwargs)
-            return fn(*args, **kwargs)
-        return repeated
+class SlowedFixture(BenchmarkFixture):
+    """pytest-benchmark's fixture with its timed function run ``slowdown`` times per call (the
+    ``CAUSALBENCH_BENCH_SLOWDOWN`` hook); pytest-benchmark requires the fixture's own class, so the
+    ``benchmark`` fixture below swaps an instance's class to this subclass."""
 
-    def __call__(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        return self._fixture(self._repeat(fn), *args, **kwargs)
+    slowdown = 1
+
+    def __call__(self, function_to_benchmark: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        return super().__call__(repeated(function_to_benchmark, self.slowdown), *args, **kwargs)
 
     def pedantic(self, target: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        return self._fixture.pedantic(self._repeat(target), *args, **kwargs)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._fixture, name)
+        return super().pedantic(repeated(target, self.slowdown), *args, **kwargs)
 
 
 @pytest.fixture
-def benchmark(benchmark: Any) -> Any:
+def benchmark(benchmark: BenchmarkFixture) -> BenchmarkFixture:
     """pytest-benchmark's fixture, slowed by ``CAUSALBENCH_BENCH_SLOWDOWN`` when that is set."""
     times = slowdown()
-    return benchmark if times == 1 else Slowed(benchmark, times)
+    if times > 1:
+        benchmark.__class__ = SlowedFixture
+        benchmark.slowdown = times
+    return benchmark
 
 
 @pytest.fixture(autouse=True)
