@@ -156,7 +156,8 @@ def check_store(run_dir: str | Path, action: str) -> None:
         problem = store_problem(path)
         if problem:
             raise CorruptStore(f"{path} {problem}; {action}. Restore it from a copy, move it away, or rerun "
-                               "the sweep with --force to set it aside (renamed .corrupt-TIME) and start over")
+                               "the sweep with --force (curve, scale, reproduce discovery) to set it aside "
+                               "(renamed .corrupt-TIME) and start over")
 
 
 def _set_aside(path: Path) -> str:
