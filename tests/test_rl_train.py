@@ -229,6 +229,13 @@ def test_tie_gives_the_same_rows_on_dask(tmp_path):
     pd.testing.assert_frame_equal(key, dask.drop(columns=timing).sort_values("cell").reset_index(drop=True))
 
 
+def test_a_collection_reports_progress_off_a_terminal(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(tie.executor, "run_tasks", lambda fn, tasks, **kw: iter(()))
+    tie.reproduce_rl(tmp_path / "r", budget="small", tables=["I"], progress=None, report=False)
+    err = capsys.readouterr().err                      # pytest's stderr is not a terminal
+    assert "reproduce-rl" in err and "A2C runs" in err
+
+
 @pytest.mark.parametrize("budget, backend", [("paper", "dask"), ("medium", "local"), ("small", "local")])
 def test_reproduce_rl_budgets_pick_their_backend(tmp_path, monkeypatch, budget, backend):
     seen = {}

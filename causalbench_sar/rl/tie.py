@@ -20,11 +20,10 @@ of one episode.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import sys
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -140,23 +139,6 @@ def online_discovery(run_dir: str | Path) -> dict[str, Any] | None:
             "parents": list(mind.parents_)}
 
 
-@contextlib.contextmanager
-def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[[], None]]:
-    """A rich bar over runs on a terminal (stderr), else a no-op."""
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
-        yield lambda: None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with Progress(TextColumn("A2C runs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=Console(stderr=True)) as bar:
-        job = bar.add_task("runs", total=total, completed=done)
-        yield lambda: bar.advance(job, 1)
-
-
 def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], tasks: Sequence[RunTask], *,
                    backend: str = "local", jobs: int | None = None, scheduler: Any = None,
                    progress: bool | None = None, command: list[str] | None = None,
@@ -172,7 +154,8 @@ def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], task
         todo = [t for t in tasks if t.key not in done]
         if announce is not None:
             announce(plan_note(todo, jobs, backend, stored=len(tasks) - len(todo)))
-        with _progress(progress, len(tasks), len(tasks) - len(todo)) as advance:
+        with executor.progress(f"{kind} {run_dir}", len(tasks), len(tasks) - len(todo), unit="A2C runs",
+                               enabled=progress) as advance:
             for _, row in executor.run_tasks(run_task, todo, backend=backend, jobs=jobs, scheduler=scheduler):
                 store.write([row])
                 advance()
