@@ -58,7 +58,7 @@ import pandas as pd
 from scipy.special import gammaln
 
 from . import data, executor, metrics, runs, universes
-from .errors import InputError
+from .errors import InputError, expect_int
 
 BLOCK = 64
 MAX_DAG_FEATURES = 4  # the features' DAGs are enumerated up to here (543 DAGs of 4 features)
@@ -419,11 +419,8 @@ class ActiveSpec:
         if len(set(self.strategies)) < len(self.strategies):
             raise InputError("--strategy: a strategy is given twice")
         for name in ("pushes", "datasets", "pool"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"--{name}: expected a positive integer, got {value!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InputError(f"--seed: expected a non-negative integer, got {self.seed!r}")
+            expect_int(f"--{name}", getattr(self, name))
+        expect_int("--seed", self.seed, 0)
         if not isinstance(self.ess, (int, float)) or not self.ess > 0:
             raise InputError(f"--ess: expected a number > 0, got {self.ess!r}")
         self.ess = float(self.ess)

@@ -3,6 +3,7 @@
 Any other exception reaching the CLI's boundary (``cli.main``) is a bug: one line that says so,
 exit 1; ``causalbench --debug ...`` prints its traceback.
 """
+import numpy as np
 
 
 class InputError(ValueError):
@@ -10,3 +11,12 @@ class InputError(ValueError):
 
     The message names the culprit and what was expected, in one line.
     """
+
+
+def expect_int(name: str, value: object, low: int = 1) -> int:
+    """``value`` as an int if it is an integer (a bool is not) >= ``low``; else a one-line
+    InputError naming ``name`` (a flag, a field or "learner: parameter")."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        expected = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
+        raise InputError(f"{name} must be {expected}, got {value!r}")
+    return int(value)

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from . import data, executor, learners, metrics, runs, stats, universes
-from .errors import InputError
+from .errors import InputError, expect_int
 from .learners.base import NotConvergedWarning
 
 Spec = tuple[str, dict[str, Any]]
@@ -117,16 +117,10 @@ class SweepSpec:
         for field_name in ("universes", "learners", "samples"):
             if not getattr(self, field_name):
                 raise InputError(f"sweep: {field_name} is empty; give at least one")
-        for n in self.samples:
-            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-                raise InputError(f"--samples: expected positive integers, got {n!r}")
-        self.samples = sorted({int(n) for n in self.samples})
+        self.samples = sorted({expect_int("--samples", n) for n in self.samples})
         for name in ("datasets", "restarts", "batch"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"--{name}: expected a positive integer, got {value!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InputError(f"--seed: expected a non-negative integer, got {self.seed!r}")
+            expect_int(f"--{name}", getattr(self, name))
+        expect_int("--seed", self.seed, 0)
         for name in ("bootstrap", "sortnregress", "standardize"):
             if not isinstance(getattr(self, name), bool):
                 raise InputError(f"--{name}: expected true or false, got {getattr(self, name)!r}")

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import ThreadpoolController
 
-from ..errors import InputError
+from ..errors import InputError, expect_int
 from ..metrics import is_dag
 
 Edge = tuple[str, str]
@@ -75,9 +75,7 @@ def one_blas_thread() -> Any:
 
 def check_int(learner: str, key: str, value: Any, minimum: int = 1) -> None:
     """Raise a one-line InputError unless ``value`` is an integer (a bool is not) >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        expected = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
-        raise InputError(f"{learner}: {key} must be {expected}, got {value!r}")
+    expect_int(f"{learner}: {key}", value, minimum)
 
 
 def check_number(learner: str, key: str, value: Any, minimum: float = 0.0, *, strict: bool = False) -> None:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .. import runs, stats
-from ..errors import InputError
+from ..errors import InputError, expect_int
 from . import mind as mind_
 from . import train as train_
 from .env import ObjectPool, pool_belief
@@ -101,7 +101,7 @@ def evaluate_run(run_dir: str | Path, belief: str = "true", *, episodes: int = 2
     intervals over episodes (Wilson for MGR, t for the others) and the settings used."""
     if belief not in BELIEFS:
         raise InputError(f"--belief: expected one of {', '.join(BELIEFS)}, got {belief!r}")
-    train_._int("--episodes", episodes, 1)
+    expect_int("--episodes", episodes, 1)
     spec, model, trained = load_run(run_dir)
     if spec.observation_mode != "full":
         raise InputError(f"{run_dir}: the {spec.agent!r} agent has no belief channel to replace")

@@ -34,7 +34,7 @@ import seaborn as sns
 from matplotlib.figure import Figure
 
 from .. import executor, learners, metrics, report, runs, stats, universes
-from ..errors import InputError
+from ..errors import InputError, expect_int
 from . import ablation, analysis, scenarios
 from . import train as train_
 from .vec_env import SearchAndRescueVecEnv
@@ -199,7 +199,7 @@ def _check(options: Mapping[str, Any]) -> None:
 
 def _samples(samples: Sequence[int]) -> list[int]:
     """Distinct discovery sizes >= 1, sorted; none at all runs only the oracle and none agents."""
-    out = [train_._int("--samples", n, 1) for n in samples]
+    out = [expect_int("--samples", n, 1) for n in samples]
     if len(set(out)) != len(out):
         raise InputError(f"--samples: expected distinct sizes >= 1, got {list(samples)}")
     return sorted(out)
@@ -233,8 +233,8 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
     learners_ = list(learners_) or [DEFAULT_LEARNER]
     samples = _samples(samples)
     command = list(sys.argv) if command is None else command
-    train_._int("--seeds", seeds, 1)
-    timesteps = train_._int("--timesteps", found.tie_timesteps if timesteps is None else timesteps, 0)
+    expect_int("--seeds", seeds, 1)
+    timesteps = expect_int("--timesteps", found.tie_timesteps if timesteps is None else timesteps, 0)
     common = {"scenario": scenario, **dict(options or {})}
     names = [name for name, _ in learners_]
     if len(set(names)) != len(names):
@@ -312,8 +312,8 @@ def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence
     plan = BUDGETS[budget]
     backend = backend or plan["backend"]
     command = list(sys.argv) if command is None else command
-    seeds = train_._int("--seeds", plan["seeds"] if seeds is None else seeds, 1)
-    per_table = {t: train_._int("--timesteps", plan["timesteps"][t] if timesteps is None else timesteps, 0)
+    seeds = expect_int("--seeds", plan["seeds"] if seeds is None else seeds, 1)
+    per_table = {t: expect_int("--timesteps", plan["timesteps"][t] if timesteps is None else timesteps, 0)
                  for t in tables}
     common = {"scenario": "paper", "envs": envs, "eval_every": eval_every, "eval_episodes": eval_episodes,
               **dict(options or {})}

@@ -65,7 +65,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import DictRolloutBufferSamples
 
 from .. import data, runs
-from ..errors import InputError
+from ..errors import InputError, expect_int
 from . import mind as mind_
 from .env import FREE, grid_channels
 from .vec_env import EPISODE_KEYS, SARBatch, SearchAndRescueVecEnv
@@ -77,12 +77,6 @@ A2C_PAPER: dict[str, float] = {"gamma": 0.995, "n_steps": 100, "ent_coef": 0.002
 EVAL_SEED0 = 1_000_000
 MODEL, MIND = "model.zip", "mind.npz"
 KIND = "rl"
-
-
-def _int(name: str, value: Any, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -131,10 +125,10 @@ class RLSpec:
         if (self.agent == "learned") != (self.discovery_samples is not None):
             raise InputError("--discovery-samples: expected exactly with --agent learned")
         if self.discovery_samples is not None:
-            _int("--discovery-samples", self.discovery_samples, 1)
+            expect_int("--discovery-samples", self.discovery_samples, 1)
         for name, low in (("objects", 0), ("envs", 1), ("seed", 0), ("eval_every", 1), ("eval_episodes", 1),
                           ("stop_after", 0), ("online_every", 1), ("hidden", 1)):
-            _int(f"--{name.replace('_', '-')}", getattr(self, name), low)
+            expect_int(f"--{name.replace('_', '-')}", getattr(self, name), low)
         if not 0 <= self.stop_mgr <= 1:
             raise InputError(f"--stop-mgr: expected a number in [0, 1], got {self.stop_mgr!r}")
         for key, value in self.a2c:
@@ -602,8 +596,8 @@ def train(universe: str, *, run_dir: str | Path, scenario: str = "paper", timest
     scenario's value). ``timesteps`` is the budget; ``threads`` torch's intra-op threads (1 is
     fastest here). Bad input is a one-line InputError before anything is written.
     """
-    _int("--timesteps", timesteps, 0)
-    _int("--threads", threads, 1)
+    expect_int("--timesteps", timesteps, 0)
+    expect_int("--threads", threads, 1)
     spec = make_spec(universe, scenario, **settings)
     agent = spec.agent
     if (spec.observation_mode == "full") == (agent == "none"):
