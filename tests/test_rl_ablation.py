@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -130,6 +132,20 @@ def test_pays_judges_three_outcomes_at_a_familywise_level():
     rows.loc[~oracle, "final_mgr"] = 0.85
     assert analysis.causal_value(rows).set_index("column").loc["final_mgr", "verdict"] == "oracle better"
     assert analysis.pays(rows) == []
+
+
+def test_within_seed_slopes_see_through_seed_effects():
+    # final MGR = a large seed effect + 0.01 per doubling of n + small noise: pooled ranks blur it
+    rng = np.random.default_rng(0)
+    rows = pd.DataFrame([{"agent": "learned", "seed": k, "n": n, "timesteps": 1000, "shd": 0.0, "timesteps_to_0.9": 500,
+                          "final_mgr": 0.6 + 0.05 * k % 0.3 + 0.01 * np.log2(n) + rng.normal(0, 0.002)}
+                         for k in range(8) for n in (2, 8, 32)])
+    s = analysis.slopes(rows).set_index(["x", "outcome"])
+    got = s.loc[("log2 of discovery samples n", "final MGR")]
+    assert got["low"] > 0 and got["slope"] == pytest.approx(0.01, abs=0.002) and got["seeds"] == 8
+    assert math.isnan(s.loc[("SHD of the learned graph", "final MGR"), "low"])   # SHD constant: no slope
+    pooled = analysis.trends(rows).set_index(["x", "outcome"]).loc[("log2 of discovery samples n", "final MGR")]
+    assert pooled["low"] < 0 < pooled["high"]
 
 
 def test_never_reached_counts_as_the_budget():

@@ -30,6 +30,9 @@ VALUE_OUTCOMES: tuple[tuple[str, str, int], ...] = (
 HEADLINE = (T_TARGET, "mgr_auc", "final_mgr")
 """The outcomes on which "causal knowledge pays" is judged: learning speed (timesteps to the
 target, the normalised AUC) and what was learned (final MGR)."""
+TREND_X = (("shd", "SHD of the learned graph"), ("belief_error", "belief error"), ("n", "log2 of discovery samples n"))
+TREND_Y = (*HEADLINE, "final_mtt", "final_mii")
+"""The law's axes (x: what discovery gave the learned agent) and outcomes (y)."""
 
 
 def censored(rows: pd.DataFrame) -> pd.DataFrame:
@@ -140,12 +143,36 @@ def trends(rows: pd.DataFrame) -> pd.DataFrame:
     over runs."""
     learned = censored(rows[rows["agent"] == "learned"])
     out = []
-    for x, xl in (("shd", "SHD of the learned graph"), ("belief_error", "belief error"), ("n", "discovery samples n")):
+    for x, xl in TREND_X:
         for y, yl, _ in VALUE_OUTCOMES:
-            if y in (*HEADLINE, "final_mii") and x in learned and y in learned:
+            if y in TREND_Y and x in learned and y in learned:
                 rho = stats.spearman(learned[x].astype(float), learned[y].astype(float))
                 out.append({"x": xl, "outcome": yl, "Spearman rho": _ci(*rho, digits=2), "runs": len(learned),
                             "rho": rho[0], "low": rho[1], "high": rho[2]})
+    return pd.DataFrame(out)
+
+
+def slopes(rows: pd.DataFrame) -> pd.DataFrame:
+    """The discovery -> RL law paired by seed: for each seed, the least-squares slope of a learned
+    run's outcome on its SHD, belief error or log2 n across that seed's learned runs (which share
+    the A2C seed and the episodes), then the mean slope over seeds with its 95% t interval. Seed
+    effects cancel inside each slope, so this resolves what a pooled rank correlation cannot."""
+    learned = censored(rows[rows["agent"] == "learned"])
+    labels = {c: label for c, label, _ in VALUE_OUTCOMES}
+    out = []
+    for x, xl in TREND_X:
+        for y in TREND_Y:
+            if x not in learned or y not in learned:
+                continue
+            per_seed = []
+            for _, g in learned.groupby("seed"):
+                g = g[[x, y]].astype(float).dropna()
+                xs = np.log2(g[x]) if x == "n" else g[x]
+                if len(g) > 1 and xs.nunique() > 1:
+                    per_seed.append(np.polyfit(xs, g[y], 1)[0])
+            slope = stats.t_interval(per_seed)
+            out.append({"x": xl, "outcome": labels[y], "slope per unit x": _ci(*slope), "seeds": len(per_seed),
+                        "slope": slope[0], "low": slope[1], "high": slope[2]})
     return pd.DataFrame(out)
 
 

@@ -382,10 +382,19 @@ def _bounds(ax: Any, rows: pd.DataFrame, metric: str) -> None:
 
 
 def trend_section(rows: pd.DataFrame) -> str:
-    """The Spearman table, and a plain sentence when no interval excludes 0."""
-    trends = analysis.trends(rows)
-    body = report.table(trends.drop(columns=["rho", "low", "high"], errors="ignore"))
-    if len(trends) and not ((trends["low"] > 0) | (trends["high"] < 0)).any():
+    """The within-seed slopes (paired by seed) and the pooled Spearman table, and a plain
+    sentence when no interval of either excludes 0."""
+    slopes, trends = analysis.slopes(rows), analysis.trends(rows)
+    drop = ["slope", "rho", "low", "high"]
+    body = (report.paragraphs(["Within-seed slopes: for each seed, the least-squares slope of the learned runs' "
+                               "outcome on x (they share the A2C seed and episodes, so seed effects cancel), then "
+                               "the mean over seeds with its 95% t interval. Below it, Spearman's rho pooled over "
+                               "runs with a bootstrap interval. Many outcome-x pairs are shown: read one interval "
+                               "that excludes 0 among them as a lead, not as a finding."])
+            + report.table(slopes.drop(columns=drop, errors="ignore"))
+            + report.table(trends.drop(columns=drop, errors="ignore")))
+    resolved = [t for t in (slopes, trends) if len(t) and ((t["low"] > 0) | (t["high"] < 0)).any()]
+    if (len(slopes) or len(trends)) and not resolved:
         body = report.paragraphs(["No trend is resolved at this budget: every interval includes 0. The learned runs' "
                                   "outcomes lie within the seed-to-seed spread of single runs, which is as wide as "
                                   "the whole oracle-to-none gap; more seeds per n narrow it (see the README)."],
