@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from causalbench_sar.errors import InputError
-from causalbench_sar.rl import ENV_ID
+from causalbench_sar.rl import ENV_ID, scenarios, train
 from causalbench_sar.rl.env import (ENTRANCE_LETTERS, FREE, ROOM_LETTERS, SearchAndRescueEnv, grid_channels,
                                     view_offsets)
 from support import replay_count
@@ -135,6 +135,13 @@ def test_random_sides_vary_and_always_leave_an_entrance():
 @pytest.mark.parametrize("mode", ["full", "no-belief"])
 def test_check_env_passes_with_camera(mode):
     check_env(gym.make(ENV_ID, observation=mode, **CAMERA).unwrapped)
+
+
+@pytest.mark.parametrize("name", sorted(scenarios.SCENARIOS))
+def test_every_scenario_s_env_passes_check_env_and_replays(name):
+    options = train.make_spec(scenarios.get(name).universe, name, max_steps=60).env_options()
+    check_env(gym.make(ENV_ID, **options).unwrapped)
+    assert replay_count(options, steps=200) >= 5
 
 
 @pytest.mark.parametrize("options", [dict(CAMERA, max_steps=60), dict(CAMERA, view_radius=1, random_room=True,

@@ -1,8 +1,8 @@
 """Named RL scenarios: the world, what the policy sees and the A2C budget settings, in one place.
 
 A scenario is a set of defaults for ``train.make_spec`` (any ``RLSpec`` field); a run's own
-settings override them. ``rl`` and ``tie`` default to ``sar-camera``; ``reproduce rl`` runs
-``paper``.
+settings override them. ``rl`` and ``tie`` default to ``sar-blind``, the scenario in which causal
+knowledge is measured to pay (README); ``reproduce rl`` runs ``paper``.
 
 * ``paper``: the paper's world as its code built it. Objects show only once bumped, the room's
   sides are fixed (B, F, G, K movable), bumps are free, the policy is blind to the feature

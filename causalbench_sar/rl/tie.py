@@ -209,7 +209,7 @@ LearnerSpec = tuple[str, Mapping[str, Any]]
 
 
 def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, run_dir: str | Path,
-        scenario: str = "sar-camera", samples: Sequence[int] = (2, 4, 8, 16, 32), seeds: int = 5,
+        scenario: str = "sar-blind", samples: Sequence[int] = (2, 8, 32), seeds: int = 5,
         timesteps: int | None = None, objects: int = 18, online: bool = False,
         options: Mapping[str, Any] | None = None, backend: str = "local", jobs: int | None = None,
         scheduler: Any = None, progress: bool | None = None, report: bool = True,

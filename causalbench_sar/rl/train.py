@@ -588,7 +588,8 @@ def train(universe: str, *, run_dir: str | Path, scenario: str = "paper", timest
     """Train A2C for one agent in one world into ``run_dir`` (or resume it) and return its curve.
 
     ``universe``: a spec ``NAME[:k=v,...]``; ``scenario`` a name in ``scenarios.SCENARIOS``
-    (``paper``: the paper's world and A2C; ``sar-camera``: camera, random sides, features shown),
+    (``paper``: the paper's world and A2C; ``sar-camera``: camera, random sides, features shown;
+    ``sar-blind``: the same with the policy blind to the features and a bump costing a step),
     whose settings ``settings`` override (any ``RLSpec`` field: ``agent``, ``objects``,
     ``learner``/``learner_params`` for learned and online, ``discovery_samples`` for learned,
     ``envs``, ``seed`` the root of every stream of the run, ``eval_every``, ``eval_episodes``,
