@@ -37,6 +37,12 @@ def test_tiny_run_writes_curve_and_model(tmp_path):
     assert r.summary["final_mgr"] == c["mgr"].iloc[-1] and r.summary["timesteps"] == 3200
 
 
+def test_a_run_reports_progress_off_a_terminal(tmp_path, capsys):
+    train.train(**TINY, agent="none", timesteps=600, run_dir=tmp_path / "run", progress=None)
+    last = capsys.readouterr().err.strip().splitlines()[-1]      # pytest's stderr is not a terminal
+    assert last.startswith("rl: 600/600 timesteps (100%)")
+
+
 def test_same_seed_same_curve_and_resume_keeps_rows(tmp_path):
     a = train.train(**TINY, agent="none", timesteps=2400, seed=3, run_dir=tmp_path / "a", progress=False)
     b = train.train(**TINY, agent="none", timesteps=2400, seed=3, run_dir=tmp_path / "b", progress=False)

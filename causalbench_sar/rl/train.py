@@ -64,7 +64,7 @@ from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import DictRolloutBufferSamples
 
-from .. import data, runs
+from .. import data, executor, runs
 from ..errors import InputError, expect_int
 from . import mind as mind_
 from .env import FREE, grid_channels
@@ -475,11 +475,20 @@ class Evaluator(BaseCallback):
 
 @contextlib.contextmanager
 def _progress(enabled: bool | None, total: int, done: int) -> Iterator[Callable[..., None]]:
-    """A rich progress line (timesteps, fps, latest MGR) on a terminal, else a no-op."""
-    if enabled is None:
-        enabled = sys.stderr.isatty()
-    if not enabled:
+    """A rich progress line (timesteps, fps, latest MGR) on a terminal; off a terminal (``enabled``
+    None) a plain line every 5 s (``executor.progress``); False reports nothing."""
+    if enabled is False:
         yield lambda *a, **k: None
+        return
+    if enabled is None and not sys.stderr.isatty():
+        with executor.progress("rl", total, done, unit="timesteps") as advance:
+            seen = [done]
+
+            def update(ts: int, **_fields: Any) -> None:
+                ts = min(ts, total)
+                advance(max(0, ts - seen[0]))
+                seen[0] = max(seen[0], ts)
+            yield update
         return
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
