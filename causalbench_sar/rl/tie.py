@@ -659,8 +659,10 @@ def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
     red = analysis.time_reduction(rows)
     if reached.any() and math.isfinite(red[0]):
         lines.append(f"Learning-time reduction (the paper's headline form, 'over 24.5%'): the oracle reaches MGR "
-                     f"{TARGET_MGR:g} in {100 * red[0]:.1f}% fewer timesteps than none"
-                     + (f" (95% CI {100 * red[1]:.1f}% to {100 * red[2]:.1f}%)" if math.isfinite(red[1]) else "")
+                     f"{TARGET_MGR:g} in {abs(100 * red[0]):.1f}% {'fewer' if red[0] >= 0 else 'more'} "
+                     "timesteps than none"
+                     + (f" (95% CI of the reduction {100 * red[1]:.1f}% to {100 * red[2]:.1f}%)"
+                        if math.isfinite(red[1]) else "")
                      + f"; {int((~reached).sum())} of {len(reached)} oracle and none runs never got there and count "
                      "at their budget.")
     else:
