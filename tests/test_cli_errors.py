@@ -85,20 +85,22 @@ def test_validate_of_a_directory(tmp_path):
         f"{tmp_path}: is a directory; expected a universe .toml file")
 
 
+def validate_one_variable(tmp_path, fields: str) -> tuple[str, str]:
+    """The file of a universe with one variable ``a`` (its TOML ``fields``) and validate's one line."""
+    path = tmp_path / "one.toml"
+    path.write_text(f'name = "one"\ndescription = "x"\n[[variables]]\nname = "a"\n{fields}\n')
+    return str(path), one_line_error(run_cli("universes", "validate", str(path)))
+
+
 def test_validate_checks_distribution_values(tmp_path):
-    path = tmp_path / "low.toml"
-    path.write_text('name = "low"\ndescription = "x"\n[[variables]]\nname = "a"\nkind = "continuous"\n'
-                    'distribution = { kind = "uniform", low = "zero" }\n')
-    assert one_line_error(run_cli("universes", "validate", str(path))).endswith(
-        f"{path}.variables[0].distribution.low: expected a finite number, got 'zero'")
+    path, line = validate_one_variable(tmp_path, 'kind = "continuous"\n'
+                                       'distribution = { kind = "uniform", low = "zero" }')
+    assert line.endswith(f"{path}.variables[0].distribution.low: expected a finite number, got 'zero'")
 
 
 def test_validate_draws_a_sample_so_sampling_errors_show(tmp_path):
     # every field is well typed, but numpy cannot draw 10**30 levels: only a draw finds that
-    path = tmp_path / "levels.toml"
-    path.write_text('name = "levels"\ndescription = "x"\n[[variables]]\nname = "a"\nkind = "categorical"\n'
-                    'levels = 1000000000000000000000000000000\n')
-    line = one_line_error(run_cli("universes", "validate", str(path)))
+    path, line = validate_one_variable(tmp_path, 'kind = "categorical"\nlevels = 1000000000000000000000000000000')
     assert f"{path}: drawing 20 rows failed: ValueError" in line
 
 
