@@ -259,40 +259,53 @@ class Posterior:
 
 # -- strategies: which object of the pool to push -------------------------------------------
 
-Strategy = Callable[[Posterior, np.ndarray, np.random.Generator], int]
+Score = Callable[[Posterior], np.ndarray]
+"""A strategy's value of pushing one object of each configuration, (Q,), in [0, 1]: it falls towards 0
+as the pushes inform the configuration, so it also serves as an exploration bonus that fades
+(``rl.explore``)."""
 
 
-def _best(scores: np.ndarray, pool: np.ndarray, rng: np.random.Generator) -> int:
-    """The first pool object of the configuration in view with the largest score (ties at random)."""
-    avail = np.unique(pool)
-    top = avail[scores[avail] >= scores[avail].max() - TIE]
-    return int(np.flatnonzero(pool == rng.choice(top))[0])
+def balanced(post: Posterior) -> np.ndarray:
+    """Cycle through the configurations: 1 / (1 + tried_c), largest for the one pushed least often
+    (1 before any push)."""
+    return 1.0 / (1.0 + post.tried)
 
 
-def random_strategy(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
-    """The baseline: a uniformly random object of the pool (the rows are then draws of the universe)."""
-    return int(rng.integers(len(pool)))
-
-
-def balanced(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
-    """Cycle through the configurations: the one in view pushed least often so far."""
-    return _best(-post.tried, pool, rng)
-
-
-def uncertainty(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
-    """The configuration in view whose Beta(1 + moved, 1 + tried - moved) posterior of P(movable)
-    has the largest variance a b / ((a + b)^2 (a + b + 1))."""
+def uncertainty(post: Posterior) -> np.ndarray:
+    """The variance of each configuration's Beta(a, b) posterior of P(movable), a = 1 + moved,
+    b = 1 + tried - moved, over the prior's: 12 a b / ((a + b)^2 (a + b + 1)) (1 before any push)."""
     a, b = 1 + post.moved, 1 + post.tried - post.moved
-    return _best(a * b / ((a + b) ** 2 * (a + b + 1)), pool, rng)
+    return 12.0 * a * b / ((a + b) ** 2 * (a + b + 1))
 
 
-def info_gain(post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
-    """The configuration in view with the largest expected entropy reduction (``Posterior.info_gain``)."""
-    return _best(post.info_gain(), pool, rng)
+def info_gain(post: Posterior) -> np.ndarray:
+    """The expected entropy reduction of the posterior over graphs (``Posterior.info_gain``) in
+    bits: one binary outcome tells at most one bit. 0 before any push: every parent set then predicts
+    P(moved) = 1/2, so one outcome cannot tell them apart."""
+    return post.info_gain() / math.log(2)
 
 
-STRATEGIES: dict[str, Strategy] = {"random": random_strategy, "balanced": balanced,
-                                   "uncertainty": uncertainty, "info-gain": info_gain}
+STRATEGIES: dict[str, Score | None] = {"random": None, "balanced": balanced, "uncertainty": uncertainty,
+                                       "info-gain": info_gain}
+"""The strategies by name: each scores the configurations (``Score``); ``random`` (None) scores nothing
+and pushes a uniformly random object, the baseline (the rows are then draws of the universe)."""
+
+
+def top(scores: np.ndarray, configs: np.ndarray) -> np.ndarray:
+    """The configurations among ``configs`` (those in view) whose score is within ``TIE`` of the best:
+    the ones the strategy would pick."""
+    avail = np.unique(configs)
+    return avail[scores[avail] >= scores[avail].max() - TIE]
+
+
+def choose(strategy: str, post: Posterior, pool: np.ndarray, rng: np.random.Generator) -> int:
+    """The pool index of the object ``strategy`` pushes next (``pool``: each object's configuration):
+    for a scoring strategy the first object of a configuration drawn at random from ``top``; for
+    ``random`` a uniformly random object."""
+    score = STRATEGIES[strategy]
+    if score is None:
+        return int(rng.integers(len(pool)))
+    return int(np.flatnonzero(pool == rng.choice(top(score(post), pool)))[0])
 
 
 # -- one dataset: a strategy's pushes, scored after each ----------------------------------------
@@ -369,7 +382,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     pushed, moved = -1, -1
     for t in range(task.pushes + 1):
         if t:
-            i = STRATEGIES[task.strategy](post, pool_c, rng)
+            i = choose(task.strategy, post, pool_c, rng)
             pushed, moved = int(pool_c[i]), int(pool_m[i])
             post.push(pushed, moved)
             x, m = next(stream)

@@ -121,11 +121,25 @@ def test_strategies_pick_what_they_say():
             post.push(c, int(i < k))
     pool = np.array([3, 0, 2, 0])
     rng = np.random.default_rng(0)
-    assert pool[active.STRATEGIES["balanced"](post, pool, rng)] == 2  # config 1 is not in view
-    assert active.STRATEGIES["uncertainty"](post, pool, rng) == 2  # Beta(2, 2): the largest variance in view
+    assert pool[active.choose("balanced", post, pool, rng)] == 2  # config 1 is not in view
+    assert active.choose("uncertainty", post, pool, rng) == 2  # Beta(2, 2): the largest variance in view
     gains = post.info_gain()
-    assert gains[pool[active.STRATEGIES["info-gain"](post, pool, rng)]] == pytest.approx(gains[np.unique(pool)].max())
-    assert {active.STRATEGIES["random"](post, pool, np.random.default_rng(s)) for s in range(20)} == {0, 1, 2, 3}
+    assert gains[pool[active.choose("info-gain", post, pool, rng)]] == pytest.approx(gains[np.unique(pool)].max())
+    assert {active.choose("random", post, pool, np.random.default_rng(s)) for s in range(20)} == {0, 1, 2, 3}
+
+
+def test_scores_start_at_their_prior_values_and_fade_with_evidence():
+    post = active.Posterior([2, 2, 2], 2)
+    assert active.balanced(post) == pytest.approx(np.ones(4))
+    assert active.uncertainty(post) == pytest.approx(np.ones(4))
+    assert active.info_gain(post) == pytest.approx(np.zeros(4))  # one push cannot tell parent sets apart
+    for i in range(40):
+        post.see(i % 4)
+        post.push(i % 4, int(i % 4 == 3))
+    for name, score in active.STRATEGIES.items():
+        if score is not None:
+            assert (score(post) < 0.25).all(), name
+    assert active.info_gain(post) == pytest.approx(post.info_gain() / math.log(2))
 
 
 def test_run_task_is_a_pure_function_and_strategies_share_the_objects():
