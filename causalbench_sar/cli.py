@@ -569,6 +569,10 @@ def rl(ctx: typer.Context,
        agent: str = typer.Option("oracle", "--agent", help="oracle, learned, online or none."),
        learner: Optional[str] = typer.Option(None, "--learner", "-l", help="Learner for learned/online agents."),
        discovery_samples: Optional[int] = typer.Option(None, "--discovery-samples", help="n for the learned agent."),
+       explore: Optional[str] = typer.Option(None, "--explore", help="Online agent: an active-discovery strategy "
+                                             "(balanced, uncertainty, info-gain) whose picks earn a fading bonus."),
+       explore_bonus: Optional[float] = typer.Option(None, "--explore-bonus",
+                                                     help="The bonus's scale (default 1.0; a goal pays 10 to 20)."),
        timesteps: int = typer.Option(200_000, "--timesteps", help="Training budget."),
        envs: Optional[int] = typer.Option(None, "--envs", help="Parallel sub-envs (default: the scenario's)."),
        seed: Seed = 0,
@@ -593,7 +597,8 @@ def rl(ctx: typer.Context,
     result = train.train(universes.absolute_spec(universe or scenarios.get(scenario).universe), scenario=scenario,
                          run_dir=where,
                          objects=objects, agent=agent, learner=name, learner_params=params,
-                         discovery_samples=discovery_samples, timesteps=timesteps, envs=envs, seed=seed,
+                         discovery_samples=discovery_samples, explore=explore, explore_bonus=explore_bonus,
+                         timesteps=timesteps, envs=envs, seed=seed,
                          random_room=random_room, immovable_penalty=immovable_penalty, bump_steps=bump_steps,
                          view_radius=view_radius, eval_every=eval_every, command=sys.argv)
     out.print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in result.summary.items()))
@@ -629,6 +634,8 @@ def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
                                                 help="Training budget per run (default: the scenario's)."),
         objects: int = typer.Option(18, "--objects", help="Scattered objects."),
         online: bool = typer.Option(False, "--online", help="Also train the online agent (first learner)."),
+        explore: str = typer.Option("", "--explore", help="S[,S...]: also an online agent per strategy (balanced, "
+                                    "uncertainty, info-gain) with its exploration bonus."),
         envs: Optional[int] = typer.Option(None, "--envs", help="Parallel sub-envs per run (default: the scenario's)."),
         jobs: Jobs = None,
         backend: Backend = "local",
@@ -645,7 +652,7 @@ def tie(universe: Optional[str] = typer.Option(None, "--universe", "-u",
     tie_.tie(universes.absolute_spec(universe) if universe else None, learners_, run_dir=where, scenario=scenario,
              samples=sizes,
              seeds=seeds, timesteps=timesteps, objects=objects, online=online,
-             options={"envs": envs} if envs is not None else None, backend=backend, jobs=jobs,
+             explore=[x.strip() for x in explore.split(",") if x.strip()], options={"envs": envs} if envs is not None else None, backend=backend, jobs=jobs,
              scheduler=scheduler, command=sys.argv, announce=lambda note: out.print(f"tie: {note}"))
     out.print(f"report: {where / 'report' / 'index.html'}")
 

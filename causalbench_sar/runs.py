@@ -337,8 +337,11 @@ def load(run_dir: str | Path) -> pd.DataFrame:
         real = [row[1] for row in con.execute("PRAGMA table_info(results)") if row[2] == "REAL"]
     finally:
         con.close()
-    # A REAL column that holds only NULLs (a metric of a run whose every fit failed) stays numeric.
-    df[real] = df[real].astype(float)
+    # A REAL column that holds only NULLs (a metric of a run whose every fit failed) stays numeric. A
+    # column is typed by the first value it got, so one that was NULL at first and text later (a
+    # label that most rows leave empty) is REAL by type yet holds text: it stays as it is.
+    numeric = [c for c in real if not df[c].map(lambda v: isinstance(v, str)).any()]
+    df[numeric] = df[numeric].astype(float)
     df = df.sort_values(ORDER, kind="stable").reset_index(drop=True)
     df["converged"] = df["converged"].astype("boolean")
     df["error"] = df["error"].fillna("")

@@ -76,9 +76,36 @@ def belief_error(run_dir: str | Path) -> float:
     spec, _, belief = load_run(run_dir, model=False)
     if spec.observation_mode != "full":
         return float("nan")
+    return _pool_error(spec)(belief)
+
+
+def _pool_error(spec: train_.RLSpec) -> Callable[[Any], float]:
+    """``belief_error`` of a belief in the run's world: its mean |p - truth| over the pool rows."""
     pool = SARBatch(1, **spec.env_options()).pool
     truth = pool_belief(pool, mind_.oracle_belief(spec.universe)).astype(np.float64)
-    return float(np.abs(pool_belief(pool, belief).astype(np.float64) - truth).mean())
+    return lambda belief: float(np.abs(pool_belief(pool, belief).astype(np.float64) - truth).mean())
+
+
+def pushes_to_belief(run_dir: str | Path, threshold: float = 0.05) -> float:
+    """How many recorded pushes the online mind needed to know movability: the first length n of
+    its record, on the grid 8, 16, 32, ... (and the whole record), from which a mind refitted on
+    the first n rows has ``belief_error`` below ``threshold`` at n and at every longer length;
+    NaN if never, or for a run that is not online or has no record yet."""
+    spec = train_.RLSpec.from_dict(runs.read_manifest(run_dir)["spec"])
+    mind = restored_mind(run_dir, spec)
+    if mind is None:
+        return float("nan")
+    record, error = mind.data(), _pool_error(spec)
+    total = len(record)
+    grid = sorted({*(2 ** k for k in range(3, max(3, total.bit_length()))), total} - {0})
+    below = []
+    for n in grid:
+        part = mind_.DigitalMind(mind.names, list(mind.levels.values()), learner=spec.learner,
+                                 learner_params=dict(spec.learner_params))
+        part.record(record[list(mind.names)].to_numpy()[:n], record[mind_.TARGET].to_numpy()[:n] == 1)
+        below.append(error(part.fit()) < threshold)
+    later = [n for i, n in enumerate(grid) if all(below[i:])]
+    return float(later[0]) if later else float("nan")
 
 
 def restored_mind(run_dir: str | Path, spec: train_.RLSpec) -> mind_.DigitalMind | None:

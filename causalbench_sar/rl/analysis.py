@@ -177,13 +177,15 @@ def slopes(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def by_group(rows: pd.DataFrame, columns: Sequence[str] = (*HEADLINE, "final_mii")) -> pd.DataFrame:
-    """Per agent, learner and n: runs, mean SHD, and each outcome's mean with its t interval."""
+    """Per agent, learner, n and exploration bonus: runs, mean SHD, and each outcome's mean with
+    its t interval."""
     data = censored(rows)
-    keys = ["agent", data["learner"].fillna("–") if "learner" in data else None, data["n"].fillna(-1)]
-    keys = [k for k in keys if k is not None]
+    keys = {"agent": data["agent"], "learner": data["learner"].fillna("–") if "learner" in data else None,
+            "n": data["n"].fillna(-1), "explore": data["explore"].fillna("–") if "explore" in data else None}
+    keys = {k: v for k, v in keys.items() if v is not None}
     out: list[dict[str, Any]] = []
-    for key, g in data.groupby(keys, sort=False):
-        rec = dict(zip(["agent", "learner", "n"][:len(key)], key))
+    for key, g in data.groupby(list(keys.values()), sort=False):
+        rec = dict(zip(keys, key))
         rec["n"] = math.nan if rec.get("n", -1) < 0 else rec["n"]
         rec["runs"] = len(g)
         rec["mean SHD"] = g["shd"].astype(float).mean() if "shd" in g else math.nan

@@ -117,6 +117,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
         found = {**found, "parents": result.details["belief"]["parents"]}
     if task.labels["agent"] == "online":
         found = online_discovery(task.run_dir)
+        row["pushes_to_belief"] = ablation.pushes_to_belief(task.run_dir, KNOWN)
+        row["first_fit_timesteps"] = first_fit(result.curve)
     if found:
         row.update({k: found["scores"][k] for k in ("shd", "shd_skeleton", "precision", "recall")})
         row["parents"] = ",".join(found["parents"])
@@ -124,6 +126,17 @@ def run_task(task: RunTask) -> dict[str, Any]:
     elif task.labels["agent"] == "oracle":
         row.update(shd=0.0, shd_skeleton=0.0, precision=1.0, recall=1.0)
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+
+
+KNOWN = 0.05
+"""The belief error below which the online mind counts as knowing movability (``pushes_to_belief``)."""
+
+
+def first_fit(curve: pd.DataFrame) -> float:
+    """The first evaluated timesteps at which an online run's mind had refitted (its belief no
+    longer the 0.5 prior); NaN if it never did."""
+    fitted = curve.loc[pd.to_numeric(curve.get("mind_fits", pd.Series(dtype=float)), errors="coerce") > 0]
+    return float(fitted["timesteps"].iloc[0]) if len(fitted) else math.nan
 
 
 def online_discovery(run_dir: str | Path) -> dict[str, Any] | None:
@@ -210,13 +223,14 @@ LearnerSpec = tuple[str, Mapping[str, Any]]
 
 def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, run_dir: str | Path,
         scenario: str = "sar-blind", samples: Sequence[int] = (2, 8, 32), seeds: int = 5,
-        timesteps: int | None = None, objects: int = 18, online: bool = False,
+        timesteps: int | None = None, objects: int = 18, online: bool = False, explore: Sequence[str] = (),
         options: Mapping[str, Any] | None = None, backend: str = "local", jobs: int | None = None,
         scheduler: Any = None, progress: bool | None = None, report: bool = True,
         command: list[str] | None = None, announce: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Train the learned agent for every learner in ``learners_`` (name, parameters), discovery
     size in ``samples`` and seed in ``range(seeds)``, and the oracle and none agents (and with
-    ``online`` the online agent, refitting with the first learner) for every seed, into
+    ``online`` the online agent, refitting with the first learner; and one more online agent per
+    strategy in ``explore``, with that strategy's exploration bonus) for every seed, into
     ``run_dir``; return one row per run (agent, learner, n, seed, SHD and scores of the learned
     graph, the curve's summary, and for agents with a belief the belief ablation).
 
@@ -239,19 +253,25 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
     names = [name for name, _ in learners_]
     if len(set(names)) != len(names):
         raise InputError(f"--learner: each learner once, got {', '.join(names)}")
+    explore = list(explore)
+    if len(set(explore)) != len(explore):
+        raise InputError(f"--explore: each strategy once, got {', '.join(explore)}")
     spec = {"universe": universe, "scenario": scenario, "learners": [[n, dict(p)] for n, p in learners_],
             "samples": samples, "seeds": seeds, "timesteps": timesteps, "objects": objects, "online": online,
-            **common}
+            **({"explore": explore} if explore else {}), **common}  # absent when unused: older collections resume
     root = Path(run_dir)
 
-    def task(agent: str, k: int, key: str, learner: LearnerSpec | None = None, n: int | None = None) -> RunTask:
+    def task(agent: str, k: int, key: str, learner: LearnerSpec | None = None, n: int | None = None,
+             strategy: str | None = None) -> RunTask:
         extra: dict[str, Any] = {}
         if learner is not None:
             extra = {"learner": learner[0], "learner_params": dict(sorted(dict(learner[1]).items()))}
         if n is not None:
             extra["discovery_samples"] = n
+        if strategy is not None:
+            extra["explore"] = strategy
         labels = {"agent": agent, "n": n, "seed": k, "objects": objects, "universe": universe,
-                  "learner": learner[0] if learner else None}
+                  "learner": learner[0] if learner else None, "explore": strategy}
         return RunTask(key, str(root / "runs" / key), labels, _options(universe, objects, agent, k, timesteps, common,
                                                                      **extra), command, ablate=agent != "none")
 
@@ -260,10 +280,12 @@ def tie(universe: str | None = None, learners_: Sequence[LearnerSpec] = (), *, r
         tasks += [task("oracle", k, f"oracle-s{k}"), task("none", k, f"none-s{k}")]
         if online:
             tasks.append(task("online", k, f"online-s{k}", learners_[0]))
+        tasks += [task("online", k, f"online-{st}-s{k}", learners_[0], strategy=st) for st in explore]
         for lr in learners_:
             prefix = "learned" if len(learners_) == 1 else f"learned-{lr[0]}"
             tasks += [task("learned", k, f"{prefix}-n{n}-s{k}", lr, n) for n in samples]
-    for t in {t.options["agent"] + str(t.options.get("learner")): t for t in tasks}.values():
+    for t in {t.options["agent"] + str(t.options.get("learner")) + str(t.options.get("explore")): t
+              for t in tasks}.values():
         _check(t.options)
     rows = run_collection(root, "tie", spec, tasks, backend=backend, jobs=jobs, scheduler=scheduler, announce=announce,
                           progress=progress, command=command)
@@ -368,6 +390,8 @@ def _curves(rows: pd.DataFrame, root: Path) -> pd.DataFrame:
 def _label(row: Mapping[str, Any]) -> str:
     if row["agent"] == "learned":
         return f"Learned (n={int(row['n'])})"
+    if isinstance(row.get("explore"), str):
+        return f"Online + {row['explore']} bonus"
     return LABELS[row["agent"]]
 
 
@@ -474,9 +498,10 @@ def layout_table(rows: pd.DataFrame, paper: Mapping[tuple[str, int], tuple[float
     """The paper's Tables I-III layout: Agent, No. of objects, MGR, MTT, MMI, MII (last evaluation,
     mean ± sd over seeds), with the paper's value after each of ours when ``paper`` is given.
     Rows by objects, then oracle, learned (by n), online, none."""
-    key = rows.assign(order=rows["agent"].map(AGENT_ORDER), n_=rows["n"].fillna(-1))
+    key = rows.assign(order=rows["agent"].map(AGENT_ORDER), n_=rows["n"].fillna(-1),
+                      explore_=rows["explore"].fillna("") if "explore" in rows else "")
     out = []
-    for (objects, _, n, agent), g in key.groupby(["objects", "order", "n_", "agent"], sort=True):
+    for (objects, _, n, _, agent), g in key.groupby(["objects", "order", "n_", "explore_", "agent"], sort=True):
         rec: dict[str, Any] = {"Agent": _label(g.iloc[0]), "No. of objects": int(objects), "seeds": len(g)}
         ref = paper.get((agent, int(objects))) if paper else None
         for i, (metric, name) in enumerate((("final_mgr", "MGR"), ("final_mtt", "MTT"), ("final_mmi", "MMI"),

@@ -12,10 +12,11 @@ timestep.
 Agents (``AGENTS``) differ only in what the policy knows about movability: ``oracle`` sees the
 belief channel filled with the true mechanism, ``learned`` with a belief from offline discovery
 on n samples, ``online`` with a digital mind refitted from the agent's own interactions every K
-training episodes (``OnlineMind``), and ``none`` has no belief channel (the ``no-belief``
-observation). By default (``show_features=False``) the policy is blind to the objects' feature
-channels (their weights are masked to zero), so every object looks alike except through the
-belief, as in the paper, whose non-causal agent saw one code for every object; the belief is
+training episodes (``OnlineMind``; with ``explore`` a strategy of ``active`` also pays it a small
+reward for pushing what the strategy would push, ``explore.ExplorationBonus``), and ``none`` has
+no belief channel (the ``no-belief`` observation). By default (``show_features=False``) the
+policy is blind to the objects' feature channels (their weights are masked to zero), so every
+object looks alike except through the belief, as in the paper, whose non-causal agent saw one code for every object; the belief is
 then the only carrier of movability, and discovery quality shows in the RL outcome.
 
 Policy: SB3's default combined extractor feeds the flattened 20 x 20 x C grid to two separate
@@ -67,7 +68,9 @@ from stable_baselines3.common.type_aliases import DictRolloutBufferSamples
 from .. import data, executor, runs
 from ..errors import InputError, expect_int
 from . import mind as mind_
-from .env import FREE, grid_channels
+from .env import grid_channels
+from .explore import STRATEGIES as EXPLORE
+from .explore import ExplorationBonus
 from .vec_env import EPISODE_KEYS, SARBatch, SearchAndRescueVecEnv
 
 AGENTS = ("oracle", "learned", "online", "none")
@@ -113,6 +116,8 @@ class RLSpec:
     stop_after: int = 10
     online_every: int = 64
     hidden: int = 64
+    explore: str | None = None
+    explore_bonus: float = 1.0
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
@@ -122,6 +127,16 @@ class RLSpec:
             raise InputError(f"--learner: the {self.agent!r} agent needs a learner")
         if not needs_learner and (self.learner or self.learner_params):
             raise InputError(f"--learner: only the learned and online agents use a learner, not {self.agent!r}")
+        if self.explore is not None:
+            if self.agent != "online":
+                raise InputError(f"--explore: only the online agent takes an exploration bonus, not {self.agent!r}")
+            if self.explore not in EXPLORE:
+                raise InputError(f"--explore: expected one of {', '.join(EXPLORE)}, got {self.explore!r}")
+        bonus = self.explore_bonus
+        if isinstance(bonus, bool) or not isinstance(bonus, (int, float)) or not bonus > 0:
+            raise InputError(f"--explore-bonus: expected a number > 0, got {bonus!r}")
+        if self.explore is None and bonus != RLSpec.explore_bonus:
+            raise InputError("--explore-bonus: give it with --explore")
         if (self.agent == "learned") != (self.discovery_samples is not None):
             raise InputError("--discovery-samples: expected exactly with --agent learned")
         if self.discovery_samples is not None:
@@ -155,8 +170,10 @@ class RLSpec:
                 "max_steps": self.max_steps, "observation": self.observation_mode}
 
     def to_dict(self) -> dict[str, Any]:
-        """The spec as JSON-able data (learner parameters and A2C overrides as dicts)."""
-        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        """The spec as JSON-able data (learner parameters and A2C overrides as dicts). Without an
+        exploration bonus its two fields are left out, so runs stored before they existed resume."""
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__
+               if self.explore is not None or k not in ("explore", "explore_bonus")}
         out["learner_params"] = dict(self.learner_params)
         out["a2c"] = dict(self.a2c)
         return out
@@ -272,7 +289,7 @@ class ReusedDictRolloutBuffer(DictRolloutBuffer):
             old_log_prob=flat(self.log_probs), advantages=flat(self.advantages), returns=flat(self.returns))
 
 
-def make_model(spec: RLSpec, venv: SearchAndRescueVecEnv, seed: int) -> Any:
+def make_model(spec: RLSpec, venv: Any, seed: int) -> Any:
     """A fresh A2C for ``venv``: the spec's hyperparameters, ``GridExtractor`` + ReLU/tanh heads
     for Dict observations, SB3's MlpPolicy for the paper modes' integer grid."""
     hp = spec.hyperparameters
@@ -380,25 +397,12 @@ def load_curve(run_dir: str | Path) -> pd.DataFrame:
 
 # -- callbacks ---------------------------------------------------------------------------------------
 
-def _blocked(batch: SARBatch, ids: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """For sub-envs ``ids`` whose robot bumped an object that did not move (so nothing changed):
-    whether the cell behind that object was taken (wall, goal or object), leaving it no room."""
-    s, g2 = batch.state, batch.cfg.cells
-    behind = s.robot[ids] + 2 * batch.deltas[actions[ids]]
-    at = ids * g2 + behind
-    return (s.terrain.reshape(-1)[at] != FREE) | (s.occ.reshape(-1)[at] >= 0)
-
-
 class OnlineMind(BaseCallback):
     """The online agent's digital mind: after every training step it records the sub-envs'
-    interactions (``batch.interaction_rows``: pool row of the object bumped) with whether the
-    object moved; every ``every`` finished training episodes it refits and sends the new
-    belief to the training and evaluation envs.
-
-    A bump that moved nothing is evidence of immovability only when the object had room to
-    move: attempts on an object with a wall, the goal or another object behind it are not
-    recorded (nor those on the last step of an episode, whose world is already reset).
-    """
+    bumps that tell movability (``SARBatch.evidence``: the object's features and whether it
+    moved; a bump that moved nothing counts only when the object had room to move); every
+    ``every`` finished training episodes it refits and sends the new belief to the training and
+    evaluation envs."""
 
     def __init__(self, mind: mind_.DigitalMind, every: int, envs: list[Any]) -> None:
         super().__init__()
@@ -407,18 +411,10 @@ class OnlineMind(BaseCallback):
 
     def _on_step(self) -> bool:
         batch: SARBatch = self.training_env.batch
-        rows = batch.interaction_rows
-        hit = rows >= 0
-        dones = self.locals["dones"]
-        if hit.any():
-            actions = np.asarray(self.locals["actions"]).reshape(-1)
-            moved = batch.interaction_moved
-            still = np.flatnonzero(hit & ~moved & ~dones)
-            keep = hit & moved
-            keep[still[~_blocked(batch, still, actions)]] = True
-            pool = batch.pool
-            self.mind.record(pool.features[rows[keep]], moved[keep], actions[keep])
-        self.episodes += int(dones.sum())
+        ids, rows, moved = batch.evidence()
+        if ids.size:
+            self.mind.record(batch.pool.features[rows], moved, np.asarray(self.locals["actions"]).reshape(-1)[ids])
+        self.episodes += int(self.locals["dones"].sum())
         if self.episodes >= self.next_fit:
             self.refit()
             self.next_fit = self.episodes + self.every
@@ -506,8 +502,9 @@ class _Run:
     """The state of one training invocation: store, envs, beliefs, timing and stopping count."""
 
     def __init__(self, spec: RLSpec, store: runs.RunStore, eval_env: SearchAndRescueVecEnv,
-                 online: Any, update: Callable[..., None], start_ts: int) -> None:
+                 online: Any, explorer: ExplorationBonus | None, update: Callable[..., None], start_ts: int) -> None:
         self.spec, self.store, self.eval_env, self.online, self.update = spec, store, eval_env, online, update
+        self.explorer = explorer
         empty = pd.DataFrame(columns=["timesteps", "mgr", "seconds", "train_episodes"])
         curve = load_curve(store.dir) if store.done() else empty
         self.evaluated = set(curve["timesteps"].astype(int))
@@ -549,6 +546,8 @@ class _Run:
             row["mind_rows"] = self.online.mind.n_rows
             row["mind_fits"] = self.online.fits
             row["parents"] = ",".join(self.online.mind.parents_)
+        if self.explorer is not None:
+            row["bonus_paid"], row["bonus_pushes"] = self.explorer.paid, self.explorer.rewarded
         self.store.write([row])
         self.last_episodes = episodes
         self.evaluated.add(int(ts))
@@ -645,11 +644,13 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
     run_dir = store.dir
     try:
         resumed = (run_dir / MODEL).exists() and bool(store.done())
+        explorer = ExplorationBonus(venv, spec.explore, spec.explore_bonus) if spec.explore else None
+        learn_env = explorer or venv
         if resumed:
-            model = A2C.load(run_dir / MODEL, env=venv, device="cpu")
+            model = A2C.load(run_dir / MODEL, env=learn_env, device="cpu")
             model.set_random_seed(_seed(spec.seed, "resume", model.num_timesteps))
         else:
-            model = make_model(spec, venv, _seed(spec.seed, "a2c"))
+            model = make_model(spec, learn_env, _seed(spec.seed, "a2c"))
         online = None
         if spec.agent == "online":
             names, levels = venv.cfg.pool.names, venv.cfg.pool.levels
@@ -658,9 +659,11 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
             if resumed and (run_dir / MIND).exists():
                 mind.restore(run_dir / MIND)
                 online.refit()
+                if explorer is not None:
+                    explorer.learn(mind.data()[list(names)].to_numpy(), mind.data()[mind_.TARGET].to_numpy())
         start = int(model.num_timesteps)
         with _progress(progress, timesteps, start) as update:
-            run = _Run(spec, store, eval_env, online, update, start)
+            run = _Run(spec, store, eval_env, online, explorer, update, start)
             evaluator = Evaluator(run)
             done = spec.stop_after > 0 and run.hits >= spec.stop_after
             if not done and timesteps > start:

@@ -38,7 +38,8 @@ class SARBatch:
     """``num_envs`` search-and-rescue sub-envs as one numpy state, stepped together.
 
     After each step, ``interaction_rows`` holds the pool row of the object each sub-env bumped
-    (-1 if none) and ``interaction_moved`` whether it moved: the digital mind's data.
+    (-1 if none) and ``interaction_moved`` whether it moved; ``evidence`` keeps the bumps that
+    tell movability: the digital mind's data.
     """
 
     def __init__(self, num_envs: int, belief: Belief = None, **options: Any) -> None:
@@ -59,6 +60,8 @@ class SARBatch:
         self.started = False
         self.interaction_rows = np.full(self.n, -1, np.int64)
         self.interaction_moved = np.zeros(self.n, bool)
+        self._actions = np.zeros(self.n, np.int64)
+        self._done = np.zeros(self.n, bool)
         all_ = np.arange(self.n)
         self._cell0 = all_ * self.cfg.cells
         self._slot0 = all_ * self.cfg.n_slots
@@ -98,6 +101,7 @@ class SARBatch:
         self._last_items = self._last_items[:0]
         self.interaction_rows = np.full(self.n, -1, np.int64)
         self.interaction_moved = np.zeros(self.n, bool)
+        self._done = np.zeros(self.n, bool)
         return self.bufs[self.cur]
 
     def step(self, actions: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -154,6 +158,7 @@ class SARBatch:
         truncated = s.steps >= cfg.max_steps
         truncated &= ~goal
         done = goal | truncated
+        self._actions, self._done = a, done
 
         # views after the step (see env.N_STATIC_VIEWS): the robot's old cell is free or still
         # the robot's; in front an object that stayed, or the wall / robot / robot on goal; at b
@@ -180,6 +185,20 @@ class SARBatch:
                                             s.n_movable[done_ids].copy(), s.n_immovable[done_ids].copy())))
             self.next_key[done_ids] = s.reset(done_ids, self.next_key[done_ids], self.belief)
         return self._write(at, new_items, done_ids), reward, goal, truncated, done_ids, final, stats
+
+    def evidence(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last step's bumps that are evidence about movability, as (sub-env ids, pool rows,
+        moved): every bumped object that moved, and every one that did not although the cell
+        behind it was free (with a wall, the goal or another object behind it, a movable object
+        stays too). A bump that moved nothing on an episode's last step is left out: its world is
+        already reset."""
+        hit = self.interaction_rows >= 0
+        keep = hit & self.interaction_moved
+        still = np.flatnonzero(hit & ~self.interaction_moved & ~self._done)
+        behind = self._cell0[still] + self.state.robot[still] + 2 * self.deltas[self._actions[still]]
+        keep[still[(self._terrain[behind] == FREE) & (self._occ[behind] < 0)]] = True
+        ids = np.flatnonzero(keep)
+        return ids, self.interaction_rows[ids], self.interaction_moved[ids]
 
     def _write(self, at: np.ndarray, new_items: np.ndarray, done_ids: np.ndarray) -> Any:
         """Bring the other buffer (last written two steps ago) up to date: the cells of the last
