@@ -282,7 +282,7 @@ def info_gain(post: Posterior) -> np.ndarray:
     """The expected entropy reduction of the posterior over graphs (``Posterior.info_gain``) in
     bits: one binary outcome tells at most one bit. 0 before any push: every parent set then predicts
     P(moved) = 1/2, so one outcome cannot tell them apart."""
-    return post.info_gain() / math.log(2)
+    return np.maximum(post.info_gain(), 0.0) / math.log(2)  # rounding can leave -1e-17
 
 
 STRATEGIES: dict[str, Score | None] = {"random": None, "balanced": balanced, "uncertainty": uncertainty,
