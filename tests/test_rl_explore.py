@@ -1,13 +1,14 @@
 """The online agent's exploration bonus: what it pays, what it learns from, what it leaves alone;
-its settings, a run with it, and the online mind's pushes to knowledge."""
+its settings, a run with it, the online mind's pushes to knowledge, and tie's online arms."""
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from causalbench_sar import active, runs
 from causalbench_sar.errors import InputError
-from causalbench_sar.rl import ablation, train
+from causalbench_sar.rl import ablation, analysis, tie, train
 from causalbench_sar.rl.explore import ExplorationBonus
 from causalbench_sar.rl.vec_env import SARBatch, SearchAndRescueVecEnv
 
@@ -127,7 +128,8 @@ def test_pushes_to_belief_is_where_the_refitted_mind_stays_right(tmp_path):
     def error(k: int) -> float:
         return float((share / (2 + np.bincount(texture[:k], minlength=2))).sum())
 
-    grid = sorted({*(2 ** k for k in range(3, len(texture).bit_length())), len(texture)})
+    grid = sorted({*range(8, min(len(texture), 256) + 1, 8), *(2 ** k for k in range(9, len(texture).bit_length())),
+                   len(texture)})
     assert n in grid
     later = [k for k in grid if k >= n]
     assert all(error(k) < 0.05 for k in later)
@@ -135,3 +137,39 @@ def test_pushes_to_belief_is_where_the_refitted_mind_stays_right(tmp_path):
     assert np.isnan(ablation.pushes_to_belief(tmp_path / "run", threshold=0.0))
     train.train(**TINY, agent="oracle", timesteps=800, run_dir=tmp_path / "oracle", progress=False)
     assert np.isnan(ablation.pushes_to_belief(tmp_path / "oracle"))
+
+
+def test_tie_trains_one_online_arm_per_bonus_and_reports_them(tmp_path):
+    rows = tie.tie("paper-2var-connected", [("ges", {})], run_dir=tmp_path / "tie", samples=[], seeds=2,
+                   timesteps=800, objects=6, online=True, explore=["uncertainty", "balanced"],
+                   options={"max_steps": 200, "envs": 4, "eval_every": 800, "eval_episodes": 8, "online_every": 2},
+                   backend="serial", progress=False)
+    assert sorted(rows["cell"]) == sorted(f"{a}-s{k}" for a in ("oracle", "none", "online", "online-uncertainty",
+                                                               "online-balanced") for k in (0, 1))
+    arms = analysis.arm(rows)
+    assert set(arms) == {"oracle", "none", "online", "online+uncertainty", "online+balanced"}
+    bonus = rows[rows["explore"].map(lambda s: isinstance(s, str))]
+    assert set(bonus["agent"]) == {"online"} and rows.loc[rows["agent"] != "online", "pushes_to_belief"].isna().all()
+    for _, r in rows[rows["agent"] == "online"].iterrows():  # 800 timesteps are too few to know: NaN both ways
+        np.testing.assert_equal(r["pushes_to_belief"], ablation.pushes_to_belief(tmp_path / "tie" / "runs" / r["run"]))
+    assert runs.read_manifest(tmp_path / "tie" / "runs" / "online-balanced-s1")["spec"]["explore"] == "balanced"
+    table = analysis.online(rows).set_index("arm")
+    assert list(table.index) == ["online", "online+balanced", "online+uncertainty"]
+    assert (table["runs"] == 2).all() and table.at["online", "final_mgr: - online"] == "–"
+    html = (tmp_path / "tie" / "report" / "index.html").read_text()
+    assert "Online + uncertainty bonus" in html and "how soon it knows" in html
+    with pytest.raises(InputError, match="each strategy once"):
+        tie.tie("paper-2var-connected", run_dir=tmp_path / "t2", explore=["balanced", "balanced"])
+    with pytest.raises(InputError, match="--explore"):
+        tie.tie("paper-2var-connected", run_dir=tmp_path / "t2", explore=["random"])
+    assert not (tmp_path / "t2").exists()
+
+
+def test_a_column_typed_by_an_empty_first_value_keeps_later_text(tmp_path):
+    store = runs.RunStore(tmp_path / "r", "test", {"a": 1})
+    store.write([{"cell": "a", "explore": None, "score": 1.0}])
+    store.write([{"cell": "b", "explore": "balanced", "score": None}])
+    store.finish()
+    rows = runs.load(tmp_path / "r").set_index("cell")
+    assert rows.at["b", "explore"] == "balanced" and pd.isna(rows.at["a", "explore"])
+    assert rows["score"].dtype == float and pd.isna(rows.at["b", "score"])

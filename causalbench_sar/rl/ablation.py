@@ -88,7 +88,8 @@ def _pool_error(spec: train_.RLSpec) -> Callable[[Any], float]:
 
 def pushes_to_belief(run_dir: str | Path, threshold: float = 0.05) -> float:
     """How many recorded pushes the online mind needed to know movability: the first length n of
-    its record, on the grid 8, 16, 32, ... (and the whole record), from which a mind refitted on
+    its record, on the grid 8, 16, ..., 256 (steps of 8), then 512, 1024, ... (and the whole
+    record), from which a mind refitted on
     the first n rows has ``belief_error`` below ``threshold`` at n and at every longer length;
     NaN if never, or for a run that is not online or has no record yet."""
     spec = train_.RLSpec.from_dict(runs.read_manifest(run_dir)["spec"])
@@ -97,7 +98,8 @@ def pushes_to_belief(run_dir: str | Path, threshold: float = 0.05) -> float:
         return float("nan")
     record, error = mind.data(), _pool_error(spec)
     total = len(record)
-    grid = sorted({*(2 ** k for k in range(3, max(3, total.bit_length()))), total} - {0})
+    grid = sorted({*range(8, min(total, 256) + 1, 8), *(2 ** k for k in range(9, max(9, total.bit_length()))),
+                   total} - {0})
     below = []
     for n in grid:
         part = mind_.DigitalMind(mind.names, list(mind.levels.values()), learner=spec.learner,

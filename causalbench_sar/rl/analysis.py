@@ -44,8 +44,8 @@ def censored(rows: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def _by_seed(rows: pd.DataFrame, agent: str, column: str) -> pd.Series:
-    part = rows[rows["agent"] == agent]
+def _by_seed(rows: pd.DataFrame, agent: str, column: str, key: str = "agent") -> pd.Series:
+    part = rows[rows[key] == agent]
     return part.groupby("seed")[column].mean()
 
 
@@ -194,3 +194,39 @@ def by_group(rows: pd.DataFrame, columns: Sequence[str] = (*HEADLINE, "final_mii
             rec[col], rec[col + "_low"], rec[col + "_high"] = m, lo, hi
         out.append(rec)
     return pd.DataFrame(out)
+
+
+def arm(rows: pd.DataFrame) -> pd.Series:
+    """Each run's arm: its agent, and for an online agent with an exploration bonus
+    ``online+<strategy>``."""
+    bonus = rows["explore"] if "explore" in rows else pd.Series(None, index=rows.index, dtype=object)
+    return rows["agent"] + bonus.map(lambda s: f"+{s}" if isinstance(s, str) and s else "")
+
+
+def online(rows: pd.DataFrame, outcome: str = "final_mgr") -> pd.DataFrame:
+    """Per online arm (the online agent, plain and with each exploration bonus): runs, the online
+    mind's recorded pushes to a belief error below 0.05 (``ablation.pushes_to_belief``) and the
+    first evaluation after its first refit (when the policy first sees a learned belief), each
+    mean with its t interval; on ``outcome`` the paired difference to none, the share of the
+    oracle-to-none gap it closes (mean difference over mean gap), and the paired difference to
+    the plain online agent."""
+    data = rows.assign(arm=arm(rows))
+    gap = _by_seed(data, "oracle", outcome, "arm") - _by_seed(data, "none", outcome, "arm")
+    plain = _by_seed(data, "online", outcome, "arm")
+    out = []
+    for name in sorted(set(data.loc[data["agent"] == "online", "arm"])):
+        part = data[data["arm"] == name]
+        x = _by_seed(data, name, outcome, "arm")
+        to_none = (x - _by_seed(data, "none", outcome, "arm")).dropna()
+        rec = {"arm": name, "runs": len(part),
+               "pushes to belief error < 0.05": _ci(*stats.t_interval(part.get("pushes_to_belief", pd.Series(
+                   dtype=float)).astype(float).dropna()), 3),
+               "first refit seen at (k timesteps)": _ci(*stats.t_interval(part.get("first_fit_timesteps", pd.Series(
+                   dtype=float)).astype(float).dropna() / 1000), 3),
+               f"{outcome}: - none": _ci(*stats.t_interval(to_none.to_numpy())),
+               "share of the oracle - none gap": (f"{to_none.mean() / gap.dropna().mean():.2f}"
+                                                  if len(gap.dropna()) and gap.dropna().mean() else "–")}
+        if name != "online" and len(plain):
+            rec[f"{outcome}: - online"] = _ci(*stats.t_interval((x - plain).dropna().to_numpy()))
+        out.append(rec)
+    return pd.DataFrame(out).fillna("–")

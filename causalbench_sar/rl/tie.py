@@ -604,6 +604,17 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     if kind == "tie":
         spec = manifest["spec"]
         sections.insert(0, ("Checks: does causal knowledge pay here, and is the belief used?", checks_section(rows, spec)))
+        if (rows["agent"] == "online").any():
+            sections.insert(1, ("The online mind: how soon it knows, and how much of the gap it closes",
+                                report.paragraphs([
+                                    "The online agent's digital mind learns from its own pushes. Pushes to belief "
+                                    f"error < {KNOWN:g}: the length of its record from which a mind refitted on it "
+                                    "stays that close to the truth. The policy sees a learned belief only from the "
+                                    "mind's first refit (every online_every training episodes). An exploration "
+                                    "bonus pays a fading reward for pushing what an active-discovery strategy would "
+                                    "push; it can shorten the gap only where the pushes, not the refits, are what "
+                                    "the mind waits for. Differences are paired by seed, with 95% t intervals."])
+                                + report.table(analysis.online(rows))))
         sections.append(("RL outcome against discovery quality", "".join([
             _fig(outcome_figure(rows, "shd", "SHD of the learned graph"), out, "outcome-vs-shd",
                  "RL outcomes against SHD", "Each dot is one learned-agent run; error bars the 95% t interval over "
