@@ -60,8 +60,8 @@ def first_from(ok: np.ndarray) -> np.ndarray:
 
 def matrix(rows: pd.DataFrame, metric: str) -> np.ndarray:
     """(datasets, pushes + 1): one strategy's ``metric`` by replicate and number of pushes, rounded to
-    12 decimals (equal errors computed in different orders differ in the last bits, and
-    ``stats.bca_interval`` divides by their spread)."""
+    12 decimals (equal errors computed in different orders differ in the last bits; rounded, they
+    tie, as they should)."""
     wide = rows.pivot(index="replicate", columns="n", values=metric).sort_index().sort_index(axis=1)
     return wide.to_numpy(float).round(12)
 

@@ -109,7 +109,9 @@ def bca_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *, n
     share = (np.sum(boot < mean) + 0.5 * np.sum(boot == mean)) / n_boot
     z0 = float(special.ndtri(min(max(share, 0.5 / n_boot), 1 - 0.5 / n_boot)))
     u = mean - (x.sum() - x) / (m - 1)  # jackknife: the mean minus each leave-one-out mean
-    a = float((u ** 3).sum() / (6 * (u ** 2).sum() ** 1.5))
+    scale = np.abs(u).max()  # a is scale-free; values equal but for rounding leave u = 0 (then a = 0)
+    v = u / scale if scale > 0 else u
+    a = float((v ** 3).sum() / (6 * (v ** 2).sum() ** 1.5)) if scale > 0 else 0.0
     z = special.ndtri(np.array([(1 - level) / 2, (1 + level) / 2]))
     probs = special.ndtr(z0 + (z0 + z) / (1 - a * (z0 + z)))
     low, high = np.quantile(boot, probs)
@@ -129,6 +131,9 @@ def mean_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *,
       at most the variance of such a share, so the interval is conservative, and it does not
       shrink to a point because 10 datasets happened to agree;
     - otherwise ``bca_interval`` (one value without bounds: zero width).
+
+    A value outside ``bounds`` is a ValueError (the bounds are then wrong, and so would be the
+    interval).
     """
     x = _finite(values)
     if len(x) == 0:
@@ -139,6 +144,8 @@ def mean_interval(values: Sequence[float] | np.ndarray, level: float = 0.95, *,
         a, b = float(levels[0]), float(levels[1])
         _, lo, hi = proportion_interval(int(np.sum(x == b)), len(x), level)
         return mean, a + (b - a) * lo, a + (b - a) * hi
+    if bounds is not None and (x.min() < bounds[0] or x.max() > bounds[1]):
+        raise ValueError(f"mean_interval: values in [{x.min():g}, {x.max():g}] lie outside bounds {tuple(bounds)}")
     if len(levels) == 1 and bounds is not None and bounds[1] > bounds[0]:
         lo_b, hi_b = bounds
         share = (mean - lo_b) / (hi_b - lo_b)
