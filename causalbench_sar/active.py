@@ -353,7 +353,8 @@ def _objects(task: Task) -> Iterator[tuple[np.ndarray, int]]:
     """The dataset's objects in order: (feature values, target), drawn in seeded blocks."""
     u, features, _, _ = _world(task.universe, task.universe_params, task.target)
     for block in itertools.count():
-        seed = data.cell_seed(task.root, "active-objects", task.universe, task.universe_params, task.replicate, block)
+        seed = data.cell_seed(task.root, "active-objects", universes.seed_name(task.universe), task.universe_params,
+                              task.replicate, block)
         df = u.sample(BLOCK, seed)
         yield from zip(df[features].to_numpy(), df[task.target].to_numpy())
 
@@ -367,7 +368,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     (a pure function of the task)."""
     u, features, truth, p_true = _world(task.universe, task.universe_params, task.target)
     post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
-    rng = data.rng(data.cell_seed(task.root, "active-strategy", task.universe, task.universe_params,
+    key = universes.seed_name(task.universe)
+    rng = data.rng(data.cell_seed(task.root, "active-strategy", key, task.universe_params,
                                   task.strategy, task.replicate))
     stream = _objects(task)
     pool_c, pool_m = np.zeros(task.pool, np.int64), np.zeros(task.pool, np.int64)
@@ -376,7 +378,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         pool_c[i], pool_m[i] = post.config(x), m
         post.see(pool_c[i])
     shd: dict[tuple[int, int], float] = {}
-    world_seed = data.seed_id(data.cell_seed(task.root, "active-objects", task.universe, task.universe_params,
+    world_seed = data.seed_id(data.cell_seed(task.root, "active-objects", key, task.universe_params,
                                              task.replicate, 0))
     rows = []
     pushed, moved = -1, -1

@@ -23,7 +23,8 @@ replaced by the parameter ``name``. Families whose variable list depends on thei
 Wherever a universe name goes (``get``, ``from_spec``, every ``--universe``), a path to a
 universe file goes too: a name ending in ``.toml`` or holding a ``/``. Such a universe's
 ``name`` is the file's absolute path, so ``get(u.name)`` finds it again in worker processes
-and reports.
+and reports; its random streams are keyed by the name it declares (``seed_name``), so moving
+the file keeps its data.
 """
 from __future__ import annotations
 
@@ -588,6 +589,16 @@ def get(name: str, **params: Any) -> Universe:
         raise InputError(f"unknown universe {name!r}; expected one of: {', '.join(_files())}, "
                          f"or a path to a universe .toml file")
     return load_file(_files()[name], **params)
+
+
+@functools.lru_cache(maxsize=64)
+def seed_name(name: str) -> str:
+    """The name a universe's random streams are keyed by (``data.cell_seed``): a registry name as it
+    is, and for a universe file the ``name`` it declares, not its path, so that moving or copying
+    the file keeps its data (and a copy of a registry file draws the registry world's data)."""
+    if not is_file_name(name):
+        return name
+    return str(_need(tomllib.loads(Path(name).read_text(encoding="utf-8")), "name", name))
 
 
 def from_spec(spec: str) -> Universe:

@@ -1,11 +1,13 @@
 """The universe registry: shipped worlds, their data, families, interventions and validation."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 
-from causalbench_sar import data, universes
+from causalbench_sar import data, sweep, universes
 from causalbench_sar.errors import InputError
 
 PAPER = ["paper-2var-connected", "paper-2var-independent", "paper-3var-one-parent",
@@ -266,6 +268,21 @@ def test_a_universe_file_is_found_by_its_absolute_name(tmp_path, monkeypatch):
     assert u.name == str(tmp_path / "w.toml") and u.params == {"p": 0.2}
     monkeypatch.chdir("/")
     assert universes.get(u.name, p=0.2).sample(5, 1).equals(u.sample(5, 1))
+
+
+def test_a_moved_or_copied_universe_file_draws_the_same_data(tmp_path):
+    text = Path(universes._files()["paper-3var-two-parents"]).read_text()
+    for folder in ("a", "b/c"):
+        (tmp_path / folder).mkdir(parents=True)
+        (tmp_path / folder / "world.toml").write_text(text)
+    drawn = []
+    for where in ("a/world.toml", "b/c/world.toml", "paper-3var-two-parents"):
+        name = str(tmp_path / where) if where.endswith(".toml") else where
+        assert universes.seed_name(name) == "paper-3var-two-parents"
+        cells = [sweep.Cell(name, "{}", "empty", "{}", 6, k, 0) for k in range(3)]
+        drawn.append([universes.get(name).sample(6, c.data_seed(4)) for c in cells])
+    for other in drawn[1:]:
+        assert all(x.equals(y) for x, y in zip(drawn[0], other))
 
 
 def test_sizes_are_checked_before_allocating(monkeypatch):
