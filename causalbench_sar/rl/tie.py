@@ -117,14 +117,15 @@ def run_task(task: RunTask) -> dict[str, Any]:
         found = {**found, "parents": result.details["belief"]["parents"]}
     if task.labels["agent"] == "online":
         found = online_discovery(task.run_dir)
-        row["pushes_to_belief"] = ablation.pushes_to_belief(task.run_dir, KNOWN)
-        row["first_fit_timesteps"] = first_fit(result.curve)
     if found:
         row.update({k: found["scores"][k] for k in ("shd", "shd_skeleton", "precision", "recall")})
         row["parents"] = ",".join(found["parents"])
         row["discovery_failure"] = found.get("failure")
     elif task.labels["agent"] == "oracle":
         row.update(shd=0.0, shd_skeleton=0.0, precision=1.0, recall=1.0)
+    if task.labels["agent"] == "online":  # last, so the store's columns keep one order whichever run ends first
+        row["pushes_to_belief"] = ablation.pushes_to_belief(task.run_dir, KNOWN)
+        row["first_fit_timesteps"] = first_fit(result.curve)
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
 
 
