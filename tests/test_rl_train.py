@@ -267,3 +267,10 @@ def test_more_seeds_extend_a_collection(tmp_path):
     assert runs.read_manifest(tmp_path / "t")["history"][-1]["runs_run"] == 2
     with pytest.raises(InputError, match="different run"):
         tie.tie("paper-2var-connected", **{**kwargs, "objects": 5}, seeds=2)
+
+
+def test_the_plan_counts_only_the_timesteps_a_checkpointed_run_still_needs(tmp_path):
+    train.train(**TINY, agent="oracle", timesteps=800, run_dir=tmp_path / "runs" / "a", progress=False)
+    tasks = [tie.RunTask(k, str(tmp_path / "runs" / k), {}, {"timesteps": 2400, "scenario": "paper"}) for k in "ab"]
+    note = tie.plan_note(tasks, 1, "local")
+    assert note.startswith("2 A2C runs to do (1 resumed from a checkpoint), 4,000 timesteps in all")  # 1,600 + 2,400

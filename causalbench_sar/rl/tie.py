@@ -302,16 +302,32 @@ DEFAULT_LEARNER: LearnerSpec = ("ges", {})
 
 
 def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str, stored: int = 0) -> str:
-    """The plan in one line with its estimated wall time: the runs to do, their timesteps over the
-    measured rate of one run of their scenario (``Scenario.rate``, timesteps per second with
-    evaluation and ablation, on one core of this 2-core machine) and the parallel workers; and
-    how many runs are already stored (skipped)."""
+    """The plan in one line with its estimated wall time: the runs to do, the timesteps they still
+    need (a run folder with a checkpoint resumes from its last evaluation) over the measured rate
+    of one run of their scenario (``Scenario.rate``, timesteps per second with evaluation and
+    ablation, on one core of this 2-core machine) and the parallel workers; and how many runs are
+    already stored (skipped)."""
     workers = jobs or executor.default_jobs()
-    cost = sum(t.options["timesteps"] / scenarios.get(t.options.get("scenario", "paper")).rate for t in tasks)
+    done = [_trained(t) for t in tasks]
+    left = [max(0, t.options["timesteps"] - d) for t, d in zip(tasks, done)]
+    cost = sum(n / scenarios.get(t.options.get("scenario", "paper")).rate for t, n in zip(tasks, left))
     where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
-    return (f"{len(tasks)} A2C runs to do, {sum(t.options['timesteps'] for t in tasks):,} timesteps in all; estimated "
+    resumed = sum(d > 0 for d in done)
+    return (f"{len(tasks)} A2C runs to do" + (f" ({resumed} resumed from a checkpoint)" if resumed else "")
+            + f", {sum(left):,} timesteps in all; estimated "
             f"{cost / max(1, min(workers, len(tasks))) / 60:.0f} min on {workers} {where}"
             + (f"; {stored} stored runs skipped." if stored else "."))
+
+
+def _trained(task: RunTask) -> int:
+    """The timesteps a run folder already holds (its last evaluation; 0 without one)."""
+    path = Path(task.run_dir)
+    if not (path / runs.RESULTS).exists() or not (path / train_.MODEL).exists():
+        return 0
+    try:
+        return int(train_.load_curve(path)["timesteps"].max())
+    except (InputError, ValueError):
+        return 0
 
 
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
