@@ -52,6 +52,7 @@ def test_same_seed_same_curve_and_resume_keeps_rows(tmp_path):
     pd.testing.assert_frame_equal(longer.curve[CURVE].iloc[:len(a.curve)], a.curve[CURVE])
     again = train.train(**TINY, agent="none", timesteps=4800, seed=3, run_dir=tmp_path / "a", progress=False)
     pd.testing.assert_frame_equal(again.curve[CURVE], longer.curve[CURVE])
+    assert again.summary["fps"] == longer.curve["fps"].iloc[-1] > 0  # it trained nothing: the stored rate
     with pytest.raises(InputError, match="different run"):
         train.train(**TINY, agent="none", timesteps=4800, seed=4, run_dir=tmp_path / "a", progress=False)
 

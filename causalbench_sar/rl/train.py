@@ -557,6 +557,14 @@ class _Run:
         return spec.stop_after > 0 and self.hits >= spec.stop_after
 
 
+def _fps(run: _Run, ts: int, start: int, curve: pd.DataFrame) -> float:
+    """Timesteps per second of this invocation, or, when it trained nothing (a finished run opened
+    again), the rate its curve last recorded."""
+    if ts > start or "fps" not in curve or curve["timesteps"].max() <= 0:
+        return run.fps(ts)
+    return float(curve.loc[curve["timesteps"] > 0, "fps"].iloc[-1])
+
+
 def checkpoint(model: Any, run_dir: Path, mind: mind_.DigitalMind | None) -> None:
     """Save the model (and the online mind's record) atomically: write aside, then rename."""
     tmp = run_dir / "model.tmp.zip"
@@ -677,6 +685,6 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
         raise
     curve = load_curve(run_dir)
     summary = {**summarise_curve(curve, budget=timesteps), "stopped_early": spec.stop_after > 0 and run.hits >= spec.stop_after,
-               "seconds": float(curve["seconds"].max()), "fps": run.fps(int(model.num_timesteps))}
+               "seconds": float(curve["seconds"].max()), "fps": _fps(run, int(model.num_timesteps), start, curve)}
     store.finish(timesteps=int(model.num_timesteps), stopped_early=summary["stopped_early"])
     return RLResult(run_dir, curve, summary, {k: store.manifest.get(k) for k in ("belief", "discovery")})
