@@ -100,9 +100,15 @@ def test_bad_exploration_settings_are_one_line_errors(settings, match):
         train.make_spec("paper-2var-connected", **settings)
 
 
-def test_a_continuous_world_has_no_bonus():
+def test_a_continuous_world_has_no_bonus_and_leaves_no_folder(tmp_path):
     with pytest.raises(InputError, match="discrete features"):
         ExplorationBonus(SearchAndRescueVecEnv(2, universe="sar-continuous"), "uncertainty", 1.0)
+    with pytest.raises(InputError, match="discrete features"):
+        train.train("sar-continuous", agent="online", learner="ges", explore="balanced", timesteps=100,
+                    run_dir=tmp_path / "run", progress=False)
+    with pytest.raises(InputError, match="discrete features"):  # tie checks before any run starts
+        tie.tie("sar-continuous", run_dir=tmp_path / "tie", samples=[], explore=["balanced"])
+    assert not (tmp_path / "run").exists() and not (tmp_path / "tie").exists()
 
 
 def test_specs_without_a_bonus_keep_their_old_identity():

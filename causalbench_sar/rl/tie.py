@@ -37,6 +37,7 @@ from .. import executor, learners, metrics, report, runs, stats, universes
 from ..errors import InputError, expect_int
 from . import ablation, analysis, scenarios
 from . import train as train_
+from .explore import ExplorationBonus
 from .vec_env import SearchAndRescueVecEnv
 
 TARGET_MGR = analysis.TARGET_MGR
@@ -208,7 +209,9 @@ def _check(options: Mapping[str, Any]) -> None:
     spec = train_.make_spec(options["universe"], options.get("scenario", "paper"), **fields)
     if spec.learner:
         learners.get(spec.learner, **dict(spec.learner_params))
-    SearchAndRescueVecEnv(1, **spec.env_options())
+    venv = SearchAndRescueVecEnv(1, **spec.env_options())
+    if spec.explore:
+        ExplorationBonus(venv, spec.explore, spec.explore_bonus)
 
 
 def _samples(samples: Sequence[int]) -> list[int]:

@@ -623,10 +623,11 @@ def train(universe: str, *, run_dir: str | Path, scenario: str = "paper", timest
     belief, details = build_belief(spec)
     venv = SearchAndRescueVecEnv(spec.envs, belief=belief, **spec.env_options())
     eval_env = SearchAndRescueVecEnv(spec.eval_episodes, belief=belief, **spec.env_options())
+    explorer = ExplorationBonus(venv, spec.explore, spec.explore_bonus) if spec.explore else None
     store = runs.RunStore(run_dir, KIND, spec.to_dict(), command=command,
                           details={"timesteps": timesteps, "env": _env_details(venv), **details})
     with torch_threads(threads):
-        return _train(spec, store, venv, eval_env, timesteps, progress)
+        return _train(spec, store, venv, eval_env, explorer, timesteps, progress)
 
 
 @contextlib.contextmanager
@@ -648,12 +649,11 @@ def _env_details(venv: SearchAndRescueVecEnv) -> dict[str, Any]:
 
 
 def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval_env: SearchAndRescueVecEnv,
-           timesteps: int, progress: bool | None) -> RLResult:
+           explorer: ExplorationBonus | None, timesteps: int, progress: bool | None) -> RLResult:
     run_dir = store.dir
     try:
         resumed = (run_dir / MODEL).exists() and bool(store.done())
-        explorer = ExplorationBonus(venv, spec.explore, spec.explore_bonus) if spec.explore else None
-        learn_env = explorer or venv
+        learn_env = explorer if explorer is not None else venv
         if resumed:
             model = A2C.load(run_dir / MODEL, env=learn_env, device="cpu")
             model.set_random_seed(_seed(spec.seed, "resume", model.num_timesteps))
