@@ -365,6 +365,16 @@ LIST_COLUMNS = ["run_dir", "kind", "created", "universes", "learners", "cells", 
 """The columns of ``list_runs``."""
 
 
+def _names(spec: Mapping[str, Any]) -> dict[str, str]:
+    """The universes and learners a run's spec names, for ``list_runs``: a sweep's lists, one RL
+    run's or a tie collection's universe (and learner), an active run's strategies."""
+    def first(items: Any) -> str:
+        return ",".join(str(i[0]) if isinstance(i, (list, tuple)) else str(i) for i in items or [])
+
+    return {"universes": first(spec.get("universes")) or str(spec.get("universe") or ""),
+            "learners": first(spec.get("learners")) or first(spec.get("strategies")) or str(spec.get("learner") or "")}
+
+
 def list_runs(root: str | Path = "runs") -> pd.DataFrame:
     """One row per run directory under ``root`` (searched recursively for manifests): its path,
     kind, creation time, universes, learners, stored and expected cells, failed cells, whether
@@ -395,8 +405,7 @@ def list_runs(root: str | Path = "runs") -> pd.DataFrame:
         history = manifest.get("history") or [{}]
         rows.append({
             "run_dir": str(run_dir), "kind": manifest.get("kind"), "created": manifest.get("created"),
-            "universes": ",".join(str(u[0]) for u in spec.get("universes", [])),
-            "learners": ",".join(str(lrn[0]) for lrn in spec.get("learners", [])),
+            **_names(spec),
             "cells": stored, "expected_cells": manifest.get("expected_cells"), "failed": failed,
             "finished": history[-1].get("finished") is not None if manifest else None, "problem": problem,
         })

@@ -167,3 +167,14 @@ def test_kill_minus_9_loses_no_completed_cell(tmp_path):
     resumed = resumed.set_index("cell").drop(columns="seconds")
     pd.testing.assert_frame_equal(resumed, reference.loc[resumed.index, resumed.columns])
     assert sorted(resumed.index) == sorted(reference.index)
+
+
+def test_list_runs_names_what_each_kind_of_run_compares(tmp_path):
+    for name, kind, spec in (("a", "active", {"universes": [["sar-imbalanced", {}]], "strategies": ["random", "balanced"]}),
+                             ("t", "tie", {"universe": "paper-3var-two-parents", "learners": [["ges", {}]]}),
+                             ("r", "rl", {"universe": "sar-imbalanced", "learner": "ges", "agent": "online"})):
+        runs.RunStore(tmp_path / name, kind, spec).finish()
+    listing = runs.list_runs(tmp_path).set_index("run_dir")
+    assert listing.loc[str(tmp_path / "a"), ["universes", "learners"]].tolist() == ["sar-imbalanced", "random,balanced"]
+    assert listing.loc[str(tmp_path / "t"), ["universes", "learners"]].tolist() == ["paper-3var-two-parents", "ges"]
+    assert listing.loc[str(tmp_path / "r"), ["universes", "learners"]].tolist() == ["sar-imbalanced", "ges"]
