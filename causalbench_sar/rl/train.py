@@ -16,8 +16,9 @@ training episodes (``OnlineMind``; with ``explore`` a strategy of ``active`` als
 reward for pushing what the strategy would push, ``explore.ExplorationBonus``), and ``none`` has
 no belief channel (the ``no-belief`` observation). By default (``show_features=False``) the
 policy is blind to the objects' feature channels (their weights are masked to zero), so every
-object looks alike except through the belief, as in the paper, whose non-causal agent saw one code for every object; the belief is
-then the only carrier of movability, and discovery quality shows in the RL outcome.
+object looks alike except through the belief, as in the paper, whose non-causal agent saw one
+code for every object; the belief is then the only carrier of movability, and discovery quality
+shows in the RL outcome.
 
 Policy: SB3's default combined extractor feeds the flattened 20 x 20 x C grid to two separate
 64-unit layers (actor and critic): ~2 x 3,200 x 64 multiply-adds per timestep, three times over
