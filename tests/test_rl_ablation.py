@@ -11,7 +11,7 @@ import pytest
 
 from causalbench_sar import stats
 from causalbench_sar.errors import InputError
-from causalbench_sar.rl import ablation, analysis, train
+from causalbench_sar.rl import ablation, analysis, tie, train
 from causalbench_sar.rl.env import build_pool
 from support import run_cli
 
@@ -119,6 +119,15 @@ def test_causal_value_is_paired_by_seed():
     assert 0.1 < red[0] < 0.4 and red[1] > 0
     tied = analysis.causal_value(_rows([200, 500, 300, 700, 400], [210, 480, 320, 690, 400])).set_index("column")
     assert tied.loc["timesteps_to_0.9", "verdict"] == "no significant difference"
+    assert v.loc["seconds_to_0.9", "verdict"].startswith("not judged")  # wall time follows the load
+
+
+def test_the_learning_time_reduction_is_not_estimated_from_mostly_censored_runs():
+    rows = _rows([400, np.nan, np.nan, np.nan, 600], [np.nan] * 5)  # 8 of 10 never reach 0.9
+    html = tie.checks_section(rows, {"eval_episodes": 32})
+    assert "not estimable at this budget, since 8 of 10 oracle and none runs never reached MGR 0.9" in html
+    rows = _rows([200, 500, 300, 700, 400], [310, 590, 410, np.nan, 505])
+    assert "fewer timesteps than none" in tie.checks_section(rows, {"eval_episodes": 32})
 
 
 def test_pays_judges_three_outcomes_at_a_familywise_level():

@@ -62,7 +62,8 @@ def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none", level: 
     """Agent ``a`` against ``b`` on each outcome (or those in ``outcomes``): means with 95% t
     intervals over seeds, the paired difference ``a - b`` with its interval at ``level``, and
     whether ``a`` is significantly better (the interval excludes 0 on the better side), worse,
-    or neither."""
+    or neither. Wall seconds are shown but not judged: on a shared machine they measure the load
+    beside a run as much as the run."""
     data = censored(rows)
     out = []
     for column, label, sign in VALUE_OUTCOMES:
@@ -72,7 +73,9 @@ def causal_value(rows: pd.DataFrame, a: str = "oracle", b: str = "none", level: 
         common = xa.index.intersection(xb.index)
         diff = stats.paired_difference(xa[common].to_numpy(), xb[common].to_numpy(), level)
         verdict = "no significant difference"
-        if math.isfinite(diff[1]) and (diff[1] > 0 or diff[2] < 0):
+        if column == S_TARGET:
+            verdict = "not judged: wall time follows the machine's load"
+        elif math.isfinite(diff[1]) and (diff[1] > 0 or diff[2] < 0):
             better = (diff[1] > 0) == (sign > 0)
             verdict = f"{a} better" if better else f"{a} worse"
         out.append({"outcome": label, a: _ci(*stats.t_interval(xa)), b: _ci(*stats.t_interval(xb)),

@@ -713,7 +713,12 @@ def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
                      "final MGR, excludes 0).")
     reached = rows[rows["agent"].isin(["oracle", "none"])][analysis.T_TARGET].notna()
     red = analysis.time_reduction(rows)
-    if reached.any() and math.isfinite(red[0]):
+    if reached.any() and 2 * reached.sum() < len(reached):
+        lines.append(f"Learning-time reduction (the paper's headline form): not estimable at this budget, since "
+                     f"{int((~reached).sum())} of {len(reached)} oracle and none runs never reached MGR "
+                     f"{TARGET_MGR:g}; their timesteps are bounds, not values, and an interval over them would "
+                     "be spuriously narrow.")
+    elif reached.any() and math.isfinite(red[0]):
         lines.append(f"Learning-time reduction (the paper's headline form, 'over 24.5%'): the oracle reaches MGR "
                      f"{TARGET_MGR:g} in {abs(100 * red[0]):.1f}% {'fewer' if red[0] >= 0 else 'more'} "
                      "timesteps than none"
