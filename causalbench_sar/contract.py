@@ -76,7 +76,7 @@ def check(spec: str, *, universe: str = DEFAULT_UNIVERSE, samples: int = 200, da
 
     u = universes.from_spec(universes.absolute_spec(universe))
     u.check_samples(samples, "--samples")
-    Xs = [u.sample(samples, data.cell_seed(seed, "learners-check", universes.seed_name(u.name), u.params, i))
+    Xs = [u.sample(samples, data.cell_seed(seed, "learners-check", *universes.stream_keys(u.name, u.params), i))
           for i in range(datasets)]
     try:
         name, params = learners.parse_spec(spec)

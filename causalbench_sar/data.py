@@ -8,6 +8,7 @@ depends only on its own keys, never on which other cells exist or on the order t
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import json
 import os
@@ -65,6 +66,18 @@ def stamp(path: str | Path) -> tuple[int, int] | None:
     key under which a parsed file is cached, so that an edited file is read again."""
     path = Path(path)
     return (path.stat().st_size, path.stat().st_mtime_ns) if path.is_file() else None
+
+
+def file_digest(path: str | Path) -> str:
+    """The SHA-256 of a file's bytes (hex), read once per file version (``stamp``): what
+    identifies a data file wherever it lies (``universes.stream_keys``)."""
+    return _digest(str(path), stamp(path))
+
+
+@functools.lru_cache(maxsize=64)
+def _digest(path: str, version: tuple[int, int] | None) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 def _csv_header(path: Path) -> list[str]:

@@ -49,7 +49,7 @@ def over_graphs(name: str, params: dict[str, Any], samples: Sequence[int], graph
         truth = u.true_adjacency()
         for n in samples:
             u.check_samples(n, "--samples")
-            X = u.sample(n, data.cell_seed(seed, "sortability", universes.seed_name(u.name), u.params, g, n))
+            X = u.sample(n, data.cell_seed(seed, "sortability", *universes.stream_keys(u.name, u.params), g, n))
             x = X.to_numpy(dtype=float)
             with np.errstate(all="ignore"), warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)

@@ -162,18 +162,18 @@ class Cell:
 
     def data_seed(self, root: int) -> np.random.SeedSequence:
         """The stream of this cell's dataset, shared by every learner and restart."""
-        return data.cell_seed(root, "data", universes.seed_name(self.universe), self.universe_params, self.n,
+        return data.cell_seed(root, "data", *universes.stream_keys(self.universe, self.universe_params), self.n,
                               self.replicate)
 
     def learner_seed(self, root: int) -> int:
         """The seed a non-deterministic learner gets for this replicate and restart (32 bits)."""
-        ss = data.cell_seed(root, "learner", universes.seed_name(self.universe), self.universe_params, self.n,
+        ss = data.cell_seed(root, "learner", *universes.stream_keys(self.universe, self.universe_params), self.n,
                             self.replicate, self.restart)
         return int(ss.generate_state(1, np.uint32)[0])
 
     def bootstrap_seed(self, root: int) -> np.random.SeedSequence:
         """The stream of this restart's row resample (used when the sweep bootstraps)."""
-        return data.cell_seed(root, "bootstrap", universes.seed_name(self.universe), self.universe_params, self.n,
+        return data.cell_seed(root, "bootstrap", *universes.stream_keys(self.universe, self.universe_params), self.n,
                               self.replicate, self.restart)
 
 

@@ -27,12 +27,13 @@ replaced by the parameter ``name``. Families whose variable list depends on thei
 Wherever a universe name goes (``get``, ``from_spec``, every ``--universe``), a path to a
 universe file goes too: a name ending in ``.toml`` or holding a ``/``. Such a universe's
 ``name`` is the file's absolute path, so ``get(u.name)`` finds it again in worker processes
-and reports; its random streams are keyed by the name it declares (``seed_name``), so moving
-the file keeps its data.
+and reports; its random streams are keyed by the name it declares and, for the files a family reads (a
+dataset's data), their contents (``seed_name``, ``stream_keys``), so moving the files keeps their data.
 """
 from __future__ import annotations
 
 import functools
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -553,13 +554,12 @@ def build(raw: dict, params: dict[str, Any] | None = None, where: str = "univers
     raw = dict(raw)
     family = raw.get("family")
     if family is not None:
-        from .families import FAMILIES, PATHS  # the builders import this module's limits
+        from .families import FAMILIES  # the builders import this module's limits
 
         if family not in FAMILIES:
             raise InputError(f"{where}.family: unknown family {family!r}; expected one of {list(FAMILIES)}")
-        files = {k: str(Path(folder or ".") / Path(v).expanduser()) for k, v in params.items()
-                 if k in PATHS.get(family, ()) and isinstance(v, str) and v}
-        raw = {**raw, **FAMILIES[family]({**params, **files}, f"universe {raw['name']}")}
+        raw = {**raw, **FAMILIES[family]({**params, **_file_params(family, params, folder)},
+                                          f"universe {raw['name']}")}
     table = raw.pop("table", None)
     table_graph = raw.pop("table_graph", None)
     raw_vars = _substitute(_need(raw, "variables", where), params, f"{where}.variables")
@@ -575,6 +575,15 @@ def build(raw: dict, params: dict[str, Any] | None = None, where: str = "univers
     return Universe(name=raw["name"], description=raw["description"], variables=variables, params=params,
                     figure=raw.get("figure"), reference=raw.get("reference", ""), source=where, table=table,
                     table_graph=table_graph, order=order, has_truth=table is None or table_graph is not None)
+
+
+def _file_params(family: str, params: dict[str, Any], folder: Path | None) -> dict[str, str]:
+    """The parameters naming files that ``family`` reads (``families.PATHS``), each as the path
+    it is read from: a relative one from ``folder`` (by default the working directory)."""
+    from .families import PATHS
+
+    return {k: str(Path(folder or ".") / Path(v).expanduser()) for k, v in params.items()
+            if k in PATHS.get(family, ()) and isinstance(v, str) and v}
 
 
 def is_file_name(name: str) -> bool:
@@ -653,13 +662,38 @@ def get(name: str, **params: Any) -> Universe:
 
 
 @functools.lru_cache(maxsize=64)
+def _declared(name: str) -> tuple[str, str | None, Path | None]:
+    """A universe's declared name, family and folder (None for a name outside the registry)."""
+    path = Path(name) if is_file_name(name) else _files().get(name)
+    if path is None:
+        return name, None, None
+    raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    return str(_need(raw, "name", name)) if is_file_name(name) else name, raw.get("family"), path.parent
+
+
 def seed_name(name: str) -> str:
     """The name a universe's random streams are keyed by (``data.cell_seed``): a registry name as it
     is, and for a universe file the ``name`` it declares, not its path, so that moving or copying
     the file keeps its data (and a copy of a registry file draws the registry world's data)."""
-    if not is_file_name(name):
-        return name
-    return str(_need(tomllib.loads(Path(name).read_text(encoding="utf-8")), "name", name))
+    return _declared(name)[0]
+
+
+def stream_keys(name: str, params: dict[str, Any] | str) -> tuple[str, dict[str, Any] | str]:
+    """The keys a universe's random streams are drawn by, ``data.cell_seed(root, tag,
+    *stream_keys(name, params), ...)``: its ``seed_name`` and its resolved parameters (a dict, or
+    their JSON text), in which every file the family reads (``families.PATHS``: a dataset's data
+    and truth) is named by the SHA-256 of its bytes (``data.file_digest``) instead of its path.
+    The data, not where it lies, fixes the streams: moving, renaming or copying the files (with
+    their universe file or apart, run from any folder) keeps every subsample and fit, and an
+    edited data file draws new ones. The declared name stays a key, as for every universe, so two
+    universes over one file draw independent streams. Parameters naming no file come back as they
+    are (so other universes keep their streams)."""
+    declared, family, folder = _declared(name)
+    values = json.loads(params) if isinstance(params, str) else params
+    files = _file_params(family, values, folder) if family is not None else {}
+    if not files:
+        return declared, params
+    return declared, {**values, **{k: "sha256:" + data.file_digest(p) for k, p in files.items()}}
 
 
 def from_spec(spec: str) -> Universe:

@@ -21,7 +21,7 @@ def er6(graph_seed: int, n: int) -> tuple[pd.DataFrame, np.ndarray]:
     """The data of ``causalbench generate er-linear:nodes=6,graph_seed=G --samples N`` (seed 0)
     and the true DAG."""
     u = universes.get("er-linear", nodes=6, graph_seed=graph_seed)
-    X = u.sample(n, data.cell_seed(0, universes.seed_name(u.name), u.params, n, 0))
+    X = u.sample(n, data.cell_seed(0, *universes.stream_keys(u.name, u.params), n, 0))
     return X, u.true_adjacency()
 
 

@@ -218,8 +218,8 @@ def test_curve_and_metrics_run_on_a_dataset_in_each_truth_format(folder, fmt):
 
 def test_parquet_data_reads_as_the_same_csv_and_runs_a_curve(folder):
     """The same table as CSV and as parquet: the same universe (values, kinds, truth), and a curve
-    on the parquet file scores every fit. (The streams are keyed by the universe's params, which
-    name the data file, so the two files' subsamples are not the same draws.)"""
+    on the parquet file scores every fit. (The streams are keyed by the files' bytes, which
+    differ, so the two files' subsamples are not the same draws.)"""
     chain_data().to_parquet(folder / "data.parquet", index=False)
     truth = write_truth(folder, "edges").name
     csv_u, parquet_u = (universes.get(str(universe_file(folder, data_file=f, truth=truth)))
@@ -285,16 +285,36 @@ def test_generate_draws_distinct_rows_of_the_file_and_refuses_more(folder):
 
 
 
-def test_a_moved_folder_draws_the_same_rows_and_a_renamed_file_others(folder, tmp_path_factory):
-    """The streams are keyed by the universe's name and params as written (docs/data.md)."""
+def test_the_same_data_draws_the_same_rows_and_fits_wherever_it_lies(folder, tmp_path_factory):
+    """The streams are keyed by the universe's name and its files' contents (docs/data.md): the
+    same universe and data copied to another folder, its data file renamed, or the command run
+    from elsewhere, give the same rows and the same fits; an edited data file gives other rows."""
     import shutil
 
-    moved, renamed = (shutil.copytree(folder, tmp_path_factory.mktemp(k) / "copy") for k in ("moved", "renamed"))
+    write_truth(folder, "edges")
+    moved, renamed, edited = (shutil.copytree(folder, tmp_path_factory.mktemp(k) / "copy")
+                              for k in ("moved", "renamed", "edited"))
     (renamed / "data.csv").rename(renamed / "rows.csv")
-    drawn = [run_cli("generate", str(universe_file(where, data_file=f)), "--samples", "50").stdout
-             for where, f in ((folder, "data.csv"), (moved, "data.csv"), (renamed, "rows.csv"))]
-    assert drawn[0].startswith("e,c,a,d,b\n") and len(drawn[0].splitlines()) == 51
-    assert drawn[1] == drawn[0] and drawn[2] != drawn[0]
+    changed = chain_data()
+    changed.loc[0, "a"] += 1.0
+    changed.to_csv(edited / "data.csv", index=False)
+    places = {"first": (folder, "data.csv"), "moved": (moved, "data.csv"), "renamed": (renamed, "rows.csv"),
+              "edited": (edited, "data.csv")}
+    specs = {k: str(universe_file(where, data_file=f, truth="truth-edges.csv")) for k, (where, f) in places.items()}
+    elsewhere = tmp_path_factory.mktemp("elsewhere")
+    drawn = {k: run_cli("generate", spec, "--samples", "50", cwd=elsewhere).stdout for k, spec in specs.items()}
+    assert drawn["first"].startswith("e,c,a,d,b\n") and len(drawn["first"].splitlines()) == 51
+    assert drawn["moved"] == drawn["first"] and drawn["renamed"] == drawn["first"]
+    assert drawn["edited"] != drawn["first"]
+    fits = {}
+    for k in ("first", "renamed", "edited"):
+        res = run_cli("curve", "-u", specs[k], "-l", "sortnregress", "--samples", "30,120", "--datasets", "2",
+                      "--run-dir", str(elsewhere / k), "--backend", "serial", "--no-report", cwd=elsewhere)
+        assert res.returncode == 0, res.stderr
+        fits[k] = runs.load(elsewhere / k).sort_values(["n", "replicate"])[["seed", "shd", "precision", "recall"]]
+    pd.testing.assert_frame_equal(fits["first"].reset_index(drop=True), fits["renamed"].reset_index(drop=True))
+    assert not fits["edited"]["seed"].reset_index(drop=True).equals(fits["first"]["seed"].reset_index(drop=True))
+
 
 def test_scale_refuses_a_dataset_universe_in_one_line(folder):
     spec = str(universe_file(folder, truth=write_truth(folder, "edges").name))

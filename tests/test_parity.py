@@ -26,7 +26,7 @@ from causalbench_sar import active, data, learners, metrics, universes
 def er(d: int, graph_seed: int, n: int) -> np.ndarray:
     """er-linear data as ``causalbench generate er-linear:nodes=D,graph_seed=G --samples N`` draws it."""
     u = universes.get("er-linear", nodes=d, graph_seed=graph_seed)
-    return u.sample(n, data.cell_seed(0, universes.seed_name(u.name), u.params, n, 0)).to_numpy()
+    return u.sample(n, data.cell_seed(0, *universes.stream_keys(u.name, u.params), n, 0)).to_numpy()
 
 
 def random_dag(rng: np.random.Generator, d: int) -> np.ndarray:

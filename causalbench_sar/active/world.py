@@ -125,7 +125,7 @@ def _objects(task: Task) -> Iterator[tuple[np.ndarray, int]]:
     """The dataset's objects in order: (feature values, target), drawn in seeded blocks."""
     w = world(task.universe, task.universe_params, task.target)
     for block in itertools.count():
-        seed = data.cell_seed(task.root, "active-objects", universes.seed_name(task.universe), task.universe_params,
+        seed = data.cell_seed(task.root, "active-objects", *universes.stream_keys(task.universe, task.universe_params),
                               task.replicate, block)
         df = w.universe.sample(BLOCK, seed)
         yield from zip(df[w.features].to_numpy(), df[task.target].to_numpy())
@@ -150,8 +150,8 @@ def belief_errors(mind: np.ndarray, bayes: np.ndarray, w: World) -> dict[str, fl
 
 def world_seed(task: Task) -> int:
     """The id of the dataset's stream of objects (its first block's seed), the same for every strategy."""
-    return data.seed_id(data.cell_seed(task.root, "active-objects", universes.seed_name(task.universe),
-                                       task.universe_params, task.replicate, 0))
+    keys = universes.stream_keys(task.universe, task.universe_params)
+    return data.seed_id(data.cell_seed(task.root, "active-objects", *keys, task.replicate, 0))
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -164,9 +164,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     w = world(task.universe, task.universe_params, task.target)
     u, truth, p_true = w.universe, w.truth, w.p_true
     post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
-    key = universes.seed_name(task.universe)
-    rng = data.rng(data.cell_seed(task.root, "active-strategy", key, task.universe_params,
-                                  task.strategy, task.replicate))
+    rng = data.rng(data.cell_seed(task.root, "active-strategy", *universes.stream_keys(task.universe,
+                                  task.universe_params), task.strategy, task.replicate))
     stream = _objects(task)
     pool_c, pool_m = np.zeros(task.pool, np.int64), np.zeros(task.pool, np.int64)
     for i in range(task.pool):

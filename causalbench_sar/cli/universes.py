@@ -125,7 +125,7 @@ def generate(spec: str = typer.Argument(..., help="NAME[:key=value,...], or a un
     u = universes.from_spec(spec)
     interventions = universes.parse_do(do) if do else None
     u.check_samples(samples, "--samples")
-    df = u.sample(samples, data.cell_seed(seed, universes.seed_name(u.name), u.params, samples, 0), do=interventions)
+    df = u.sample(samples, data.cell_seed(seed, *universes.stream_keys(u.name, u.params), samples, 0), do=interventions)
     if out_path is None:
         df.to_csv(sys.stdout, index=False)
     else:
