@@ -298,3 +298,60 @@ def test_report_of_an_active_run_writes_its_own_report_in_run_dir_report(tmp_pat
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == f"report: {run_dir / 'report' / 'index.html'}"
     assert "pushes" in (run_dir / "report" / "index.html").read_text().lower()
+
+
+# -- --json is strict JSON --------------------------------------------------------------------
+
+def _refuse(constant: str):
+    raise ValueError(f"not JSON: {constant}")
+
+
+def _cyclic_prediction(tmp_path):
+    """A predicted graph with a cycle (its SID is undefined, NaN)."""
+    path = tmp_path / "cyclic.csv"
+    path.write_text("texture,shape,movability\n0,1,0\n1,0,0\n0,0,0\n")
+    return path
+
+
+def _data(tmp_path):
+    """50 rows of paper-3var-two-parents as a CSV file."""
+    from causalbench_sar import universes
+
+    path = tmp_path / "data.csv"
+    universes.get("paper-3var-two-parents").sample(50, 0).to_csv(path, index=False)
+    return path
+
+
+JSON_CASES = {  # each command's --json in a small case whose result holds a NaN or an infinite bound
+    "scale": lambda tmp: ("scale", "--param", "nodes=2", "-l", "empty", "--max-samples", "2", "--datasets", "1",
+                          "--backend", "serial", "--run-dir", str(tmp / "run")),  # one dataset: ci_high = inf
+    "metrics": lambda tmp: ("metrics", "--truth", "paper-3var-two-parents", "--pred", str(_cyclic_prediction(tmp))),
+    "fit": lambda tmp: ("fit", str(_data(tmp)), "-l", "empty", "--truth", "paper-3var-two-parents"),  # pag_shd: NaN
+    "universes sortability": lambda tmp: ("universes", "sortability", "paper-3var-two-parents", "-n", "20",
+                                          "--graphs", "1"),  # one graph: no t interval
+    "active": lambda tmp: ("active", "-s", "random", "--pushes", "5", "--datasets", "1", "--pool", "6",
+                           "--backend", "serial", "--run-dir", str(tmp / "run"), "--no-report"),  # never reached: inf
+}
+
+
+@pytest.mark.parametrize("command", list(JSON_CASES))
+def test_json_output_prints_null_for_non_finite_numbers(tmp_path, command):
+    """Every --json goes through cli.common._emit: NaN and infinities print as null, which
+    json.loads in strict mode (and jq) accept, where NaN and Infinity are refused."""
+    res = run_cli(*JSON_CASES[command](tmp_path), "--json")
+    assert res.returncode == 0, res.stderr
+    assert "NaN" not in res.stdout and "Infinity" not in res.stdout
+    parsed = json.loads(res.stdout, parse_constant=_refuse)
+    values = parsed if isinstance(parsed, list) else [parsed]
+    assert any(v is None for row in values for v in _leaves(row)), "the case must hold a non-finite value"
+
+
+def _leaves(x):
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from _leaves(v)
+    elif isinstance(x, list):
+        for v in x:
+            yield from _leaves(v)
+    else:
+        yield x

@@ -3,6 +3,7 @@ options many commands take, tables and JSON output, spec parsing and default run
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -50,8 +51,25 @@ LEARNER_HELP = ("each a learner name (see learners list), ./FILE.py:CLASS, MODUL
 
 
 def _emit(obj: Any) -> None:
-    """Print JSON to stdout."""
-    sys.stdout.write(json.dumps(obj, indent=2, default=_jsonable) + "\n")
+    """Print JSON to stdout (every command's ``--json``): strict JSON (RFC 8259), a non-finite
+    number (NaN, an infinite bound) and a missing value printed as ``null``, any other object
+    that JSON lacks as its text."""
+    sys.stdout.write(json.dumps(_finite(obj), indent=2, default=str, allow_nan=False) + "\n")
+
+
+def _finite(x: Any) -> Any:
+    """``x`` with numpy values made Python ones and NaN, +-inf and pandas' NA made None, in every
+    nested dict, list and tuple (``json.dumps`` writes those as NaN and Infinity, which no strict
+    JSON reader accepts)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_finite(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if x is pd.NA or (isinstance(x, float) and not math.isfinite(x)):
+        return None
+    return x
 
 
 def _table(*headers: str) -> Table:
@@ -95,14 +113,6 @@ def _shown(value: Any) -> str:
     if isinstance(value, (float, np.floating)):
         return f"{value:.3g}"
     return str(value)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return str(x)
 
 
 def _universe_specs(text: str) -> list[tuple[str, dict[str, Any]]]:
