@@ -344,18 +344,20 @@ class RunStore:
         return int(self.con.execute("SELECT COUNT(*) FROM results").fetchone()[0])
 
     @contextlib.contextmanager
-    def running(self) -> Iterator[None]:
+    def running(self, unit: str = "cells") -> Iterator[None]:
         """The block that fills the store: when it raises, the store is closed (``abandon``); a
-        Ctrl-C (KeyboardInterrupt) becomes ``Interrupted``, whose one line says how many cells are
-        stored and that the same command resumes. A second Ctrl-C while closing is ignored."""
+        Ctrl-C (KeyboardInterrupt, or the ``Interrupted`` of a store filled inside the block, as
+        an RL run within a serial collection) becomes ``Interrupted``, whose one line says how
+        many rows (``unit``) this store holds and that the same command resumes. A second Ctrl-C
+        while closing is ignored."""
         try:
             yield
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Interrupted):
             with executor.sigint_ignored():
                 stored, expected = self.count(), self.manifest.get("expected_cells")
                 self.abandon()
             of = f" (of {expected})" if expected is not None else ""
-            raise Interrupted(f"interrupted: {stored} cells stored{of} in {self.dir}; rerun the same command to "
+            raise Interrupted(f"interrupted: {stored} {unit} stored{of} in {self.dir}; rerun the same command to "
                               "resume") from None
         except BaseException:
             self.abandon()

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -15,7 +17,7 @@ import pytest
 import torch as th
 
 from causalbench_sar import runs
-from causalbench_sar.errors import InputError
+from causalbench_sar.errors import InputError, Interrupted
 from causalbench_sar.rl.agents import train
 from causalbench_sar.rl.agents import evaluation as evaluation_
 from causalbench_sar.rl.agents import policy as policy_
@@ -23,6 +25,7 @@ from causalbench_sar.rl.agents import spec as spec_
 from causalbench_sar.rl.studies import analysis, tie
 from causalbench_sar.rl.world.observe import grid_channels
 from causalbench_sar.rl.world.vec_env import SearchAndRescueVecEnv
+from support import ROOT, run_cli
 
 TINY = dict(universe="paper-2var-connected", objects=6, envs=8, eval_every=1600, eval_episodes=4, max_steps=200)
 CURVE = ["timesteps", "mgr", "mtt", "mmi", "mii"]
@@ -122,7 +125,7 @@ def test_interrupted_run_keeps_its_curve(tmp_path, monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(train, "evaluate", flaky)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(Interrupted, match=r"^interrupted: 2 evaluations stored in .*run; rerun the same command"):
         train.train(**TINY, agent="oracle", timesteps=8000, run_dir=tmp_path / "run", progress=False)
     kept = evaluation_.load_curve(tmp_path / "run")
     assert list(kept["timesteps"]) == [0, 1600]
@@ -130,6 +133,51 @@ def test_interrupted_run_keeps_its_curve(tmp_path, monkeypatch):
     r = train.train(**TINY, agent="oracle", timesteps=8000, run_dir=tmp_path / "run", progress=False)
     pd.testing.assert_frame_equal(r.curve[CURVE].iloc[:2], kept[CURVE])
     assert r.curve["timesteps"].iloc[-1] >= 8000
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_an_rl_run_is_one_line_and_the_same_command_resumes(tmp_path):
+    """``causalbench rl`` started with SIGINT at its default (as under a terminal; a background CI
+    shell hands it down ignored), then SIGINT to its process group once it has checkpointed after
+    training (two evaluations stored): the sweeps' one line, exit 130, no traceback; the same
+    command then resumes from the checkpoint, keeping the stored rows, to the end of its budget."""
+    run_dir = tmp_path / "run"
+    command = ["rl", "--scenario", "paper", "--agent", "oracle", "--objects", "6", "--envs", "8",
+               "--eval-every", "1600", "--timesteps", "16000", "--run-dir", str(run_dir)]
+    proc = subprocess.Popen([sys.executable, str(ROOT / "cli.py"), *command], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT, start_new_session=True,
+                            env={**os.environ, "COLUMNS": "200"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 300
+    while stored(run_dir) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    lines = [line for line in err.splitlines() if not line.startswith("rl: ")]  # progress lines
+    assert len(lines) == 1, err
+    match = re.fullmatch(r"causalbench: interrupted: (\d+) evaluations stored in .*run; "
+                         r"rerun the same command to resume", lines[0])
+    assert match, lines[0]
+    kept = evaluation_.load_curve(run_dir)
+    assert int(match.group(1)) == len(kept) >= 2 and kept["timesteps"].max() < 16000
+    res = run_cli(*command)
+    assert res.returncode == 0, res.stderr
+    curve = evaluation_.load_curve(run_dir)
+    pd.testing.assert_frame_equal(curve[CURVE].iloc[:len(kept)], kept[CURVE])  # resumed, not started again
+    assert curve["timesteps"].iloc[-1] >= 16000
+    assert len(runs.read_manifest(run_dir)["history"]) == 2
+
+
+def stored(run_dir) -> int:
+    """How many rows the run's store holds now (0 before it exists)."""
+    try:
+        with sqlite3.connect(f"file:{run_dir / runs.RESULTS}?mode=ro", uri=True, timeout=5) as con:
+            return con.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+    except sqlite3.Error:
+        return 0
 
 
 @pytest.mark.slow

@@ -328,7 +328,7 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
            explorer: ExplorationBonus | None, timesteps: int, progress: bool | None,
            shift_env: SearchAndRescueVecEnv | None) -> RLResult:
     run_dir = store.dir
-    try:
+    with store.running("evaluations"):  # closed on any error; a Ctrl-C is errors.Interrupted
         resumed = (run_dir / MODEL).exists() and bool(store.done())
         learn_env = explorer if explorer is not None else venv
         if resumed:
@@ -357,9 +357,6 @@ def _train(spec: RLSpec, store: runs.RunStore, venv: SearchAndRescueVecEnv, eval
                 model.learn(timesteps - start, callback=callbacks, reset_num_timesteps=not resumed)
             elif start not in run.evaluated:
                 run.evaluate(model, start, 0, 0)
-    except BaseException:
-        store.close()
-        raise
     curve = load_curve(run_dir)
     summary = {**summarise_curve(curve, target=get_scenario(spec.scenario).target, budget=timesteps),
                "stopped_early": spec.stop_after > 0 and run.hits >= spec.stop_after,
