@@ -127,3 +127,45 @@ def test_every_learner_returns_a_dag_at_its_defaults(name):
         assert not metrics.is_dag((W != 0) & ~np.eye(5, dtype=bool))
         t = fitted.info_.dag_threshold
         assert t > 0 and not metrics.is_dag((np.abs(W) >= np.max(np.abs(W)[np.abs(W) < t])))
+
+
+# -- the work-space guard: an absurd d refused in one line before allocation -------------------
+
+LIMIT = 16 * 2**20  # a memory limit small enough that the boundary d fits quickly
+QUICK = {"dagma-linear": dict(T=1, warm_iter=3, max_iter=3), "golem-ev": dict(num_iter=3),
+         "golem-nv": dict(num_iter=3), "dagma-mlp": dict(T=1, warm_iter=3, max_iter=3), "notears-mlp": dict(max_iter=1)}
+
+
+@pytest.mark.parametrize("name", list(QUICK))
+def test_the_work_space_guard_refuses_the_d_past_it_and_fits_the_largest_d_within_it(name, monkeypatch):
+    """With the limit at 16 MiB, the largest d the message names fits (tracemalloc's peak within the
+    estimate, and more than a third of it, so the estimate is of the real work space) and d + 1 is
+    refused in one line before allocation; at the real limit an absurd d is refused on two rows."""
+    import tracemalloc
+
+    from causalbench_sar import data
+
+    model = learners.get(name, **QUICK[name])
+    with pytest.raises(InputError, match=rf"^X: 100000 variables; {name} holds about \d+ 100000 x 100000 .*it takes "
+                                         r"at most \d+ variables$"):
+        model.fit(np.zeros((2, 100_000)))
+    monkeypatch.setattr(data, "memory_limit", lambda: LIMIT)
+    with pytest.raises(InputError, match=r"it takes at most (\d+) variables") as refused:
+        model.check_size(10_000)
+    most = int(re.search(r"at most (\d+) variables", str(refused.value)).group(1))
+    assert model.work_bytes(most) <= LIMIT < model.work_bytes(most + 1)
+    X = np.random.default_rng(0).normal(size=(20, most))
+    tracemalloc.start()
+    try:
+        model.fit(X)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert model.work_bytes(most) / 3 < peak <= model.work_bytes(most), (peak, model.work_bytes(most))
+    tracemalloc.start()
+    try:
+        with pytest.raises(InputError, match=rf"^X: {most + 1} variables; {name} holds about"):
+            model.fit(np.random.default_rng(0).normal(size=(20, most + 1)))
+        assert tracemalloc.get_traced_memory()[1] < model.work_bytes(most) / 3  # refused before its work space
+    finally:
+        tracemalloc.stop()

@@ -232,6 +232,10 @@ class Learner:
     # the graph here; a solver's work space in a subclass): ``check_size`` refuses a d whose
     # arrays would not fit in ``data.memory_limit()`` before the fit starts.
     square_arrays: ClassVar[int] = 4
+    # A learner with one MLP per variable (a ``hidden`` parameter): how many d x d x hidden float64
+    # arrays its fit holds at its peak (its first layers, their Adam or L-BFGS state and gradients),
+    # in place of ``square_arrays``; 0 for the others.
+    hidden_arrays: ClassVar[int] = 0
     # The fewest rows a fit accepts. One row says nothing about dependence, so it is an error,
     # except for learners that reproduce a reference that accepts it (the paper's sweeps start
     # at n = 1) and for the baselines compared with them.
@@ -343,18 +347,35 @@ class Learner:
             allowed, required = ~np.eye(len(columns), dtype=bool), np.zeros_like(required)
         return (allowed, required) if "required" in self.solver_constraints else (allowed,)
 
-    @classmethod
-    def check_size(cls, d: int, where: str = "X") -> None:
-        """Refuse ``d`` variables when ``square_arrays`` d x d float64 arrays need more than
-        ``data.memory_limit()``: an InputError naming ``where`` and the largest d that fits."""
+    def work_arrays(self, d: int) -> tuple[int, tuple[int, ...]]:
+        """How many float64 arrays, and of which shape, a fit of ``d`` variables holds at its peak:
+        ``square_arrays`` d x d ones, or ``hidden_arrays`` d x d x hidden ones for an MLP learner."""
+        if self.hidden_arrays:
+            return self.hidden_arrays, (d, d, int(getattr(self, "hidden")))
+        return self.square_arrays, (d, d)
+
+    def work_bytes(self, d: int) -> int:
+        """The bytes of ``work_arrays(d)``: count x 8 x the product of the shape."""
+        count, shape = self.work_arrays(d)
+        return count * 8 * math.prod(shape)
+
+    def check_size(self, d: int, where: str = "X") -> None:
+        """Refuse ``d`` variables when the fit's work space (``work_bytes``) needs more than
+        ``data.memory_limit()``, before it is allocated: an InputError naming ``where`` and the
+        largest d that fits (found by bisection, the work space growing with d)."""
         from .. import data
 
-        need, limit = cls.square_arrays * 8 * d * d, data.memory_limit()
+        need, limit = self.work_bytes(d), data.memory_limit()
         if need > limit:
-            most = math.isqrt(limit // (8 * cls.square_arrays))
-            raise InputError(f"{where}: {d} variables; {cls.name} holds about {cls.square_arrays} {d} x {d} matrices, "
-                             f"{need / 2**30:.3g} GiB, more than the limit of {limit / 2**30:.3g} GiB (half this "
-                             f"machine's memory); it takes at most {most} variables")
+            low, high = 0, d  # work_bytes(low) <= limit < work_bytes(high)
+            while high - low > 1:
+                mid = (low + high) // 2
+                low, high = (mid, high) if self.work_bytes(mid) <= limit else (low, mid)
+            count, shape = self.work_arrays(d)
+            kind = "matrices" if len(shape) == 2 else "arrays"
+            raise InputError(f"{where}: {d} variables; {self.name} holds about {count} {' x '.join(map(str, shape))} "
+                             f"{kind}, {need / 2**30:.3g} GiB, more than the limit of {limit / 2**30:.3g} GiB (half "
+                             f"this machine's memory); it takes at most {low} variables")
 
     def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
         arr, columns = check_data(X, min_rows=self.min_rows)

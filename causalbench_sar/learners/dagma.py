@@ -200,6 +200,9 @@ class DagmaLinear(_Dagma):
     name: ClassVar[str] = "dagma-linear"
     description: ClassVar[str] = "DAGMA, least squares + L1, log-det acyclicity barrier (Bello et al. 2022)"
     backtracks: ClassVar[bool] = True
+    # C, W, Adam's moments and mask, the barrier's sI - A and its inverse, gradient and objective
+    # temporaries: 17-25 d x d arrays measured at d = 60-120 (tracemalloc), with a margin.
+    square_arrays: ClassVar[int] = 28
 
     def __init__(self, *, lambda1: float = 0.03, T: int = 5, mu_init: float = 1.0,
                  s: float | Sequence[float] = (1.0, 0.9, 0.8, 0.7, 0.6), warm_iter: int = 30000,
@@ -273,6 +276,9 @@ class DagmaMLP(_Dagma):
     name: ClassVar[str] = "dagma-mlp"
     description: ClassVar[str] = "nonlinear DAGMA with one MLP per variable, log-det acyclicity (Bello et al. 2022)"
     deterministic: ClassVar[bool] = False
+    # a, its mask, Adam's moments, gradient and the step's temporaries: 13.7-14.3 d x d x hidden
+    # arrays measured at d = 60-120, hidden 5-10 (tracemalloc), with a margin.
+    hidden_arrays: ClassVar[int] = 16
 
     def __init__(self, *, hidden: int = 10, lambda1: float = 0.02, lambda2: float = 0.005,
                  seed: int = 0, T: int = 4, mu_init: float = 0.1, s: float | Sequence[float] = 1.0,

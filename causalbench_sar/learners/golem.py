@@ -106,6 +106,9 @@ class _Golem(Learner):
     """Shared parameters and validation of the two GOLEM variants."""
 
     solver_constraints: ClassVar[frozenset[str]] = frozenset({"forbidden", "required"})
+    # S, W, its mask, Adam's moments, A, SA, exp(W o W) (scipy's Pade work space), inv(A), the
+    # gradient's terms: 19.4-19.6 d x d arrays measured at d = 60-120 (tracemalloc), with a margin.
+    square_arrays: ClassVar[int] = 24
 
     def __init__(self, *, lambda1: float, lambda2: float = 5.0, num_iter: int = 8000,
                  learning_rate: float = 1e-3, tol: float = 1e-4, h_tol: float = 1e-2,

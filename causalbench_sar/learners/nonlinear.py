@@ -101,6 +101,10 @@ class NotearsMLP(Learner):
     description: ClassVar[str] = "nonlinear NOTEARS with one MLP per variable (Zheng et al. 2020)"
     deterministic: ClassVar[bool] = False
     solver_constraints: ClassVar[frozenset[str]] = frozenset({"forbidden", "required"})
+    # The first layers' two halves, L-BFGS-B's bounds (a Python pair per weight) and memory,
+    # gradient: 126-129 d x d x hidden float64s measured at d = 40-120, hidden 5-10 (tracemalloc),
+    # with a margin.
+    hidden_arrays: ClassVar[int] = 136
 
     def __init__(self, *, hidden: int = 10, lambda1: float = 0.01, lambda2: float = 0.01,
                  max_iter: int = 100, h_tol: float = 1e-8, rho_max: float = 1e16, seed: int = 0,
