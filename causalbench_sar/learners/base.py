@@ -8,6 +8,8 @@ Subclasses implement ``_solve(X, allowed) -> (W, FitInfo)`` on one centred-or-no
 and may override ``_solve_many`` to fit a batch of same-shape problems at once (``fit_many``). A
 learner whose optimiser takes required edges lists "required" in ``solver_constraints`` and gets
 their mask as a third argument, ``_solve(X, allowed, required)``; see ``Learner.constraints``.
+The checks of parameters and data are in ``checks``, ``FitInfo`` and the acyclicity rules in
+``fit_info`` (both re-exported here).
 """
 from __future__ import annotations
 
@@ -15,169 +17,23 @@ import copy
 import functools
 import inspect
 import math
-import sys
 import time
 import warnings
-from dataclasses import asdict, dataclass
 from typing import Any, ClassVar, Sequence
 
 import networkx as nx
 import numpy as np
-import pandas as pd
-from threadpoolctl import ThreadpoolController
 
-from ..errors import InputError, expect_int
+from ..errors import InputError
 from ..metrics import is_dag
+from .checks import check_data, check_finite, check_int, check_number, data_source
+from .fit_info import REQUIRED_WEIGHT, FitInfo, NotConvergedWarning, dag_threshold, one_blas_thread
+
+__all__ = ["REQUIRED_WEIGHT", "CONSTRAINT_MODES", "Edge", "FitInfo", "Learner", "NotConvergedWarning",
+           "check_data", "check_finite", "check_int", "check_number", "dag_threshold", "one_blas_thread"]
 
 Edge = tuple[str, str]
-
-
-@dataclass
-class FitInfo:
-    """What a fit reports about itself: iterations, final acyclicity h(W), convergence, time, and
-    ``dag_threshold``: the threshold that was raised to make the graph a DAG (NaN when the
-    learner's own ``w_threshold`` already gave one; see ``Learner._finish``)."""
-
-    iterations: int = 0
-    h: float = 0.0
-    converged: bool = True
-    seconds: float = 0.0
-    dag_threshold: float = math.nan
-
-    def as_dict(self) -> dict[str, Any]:
-        """The fields as a plain dict, for result rows."""
-        return asdict(self)
-
-
-_controller: tuple[int, ThreadpoolController] | None = None
-
-
-def _blas_controller() -> ThreadpoolController:
-    """The process's threadpool controller, built again only when a module was imported since.
-
-    Building one rescans the loaded libraries (about 3 ms, reading /proc), far more than a small
-    fit; a new BLAS is loaded only by an import, so the count of ``sys.modules`` tells when the
-    cached one may be missing a library.
-    """
-    global _controller
-    if _controller is None or _controller[0] != len(sys.modules):
-        _controller = (len(sys.modules), ThreadpoolController())
-    return _controller[1]
-
-
-def one_blas_thread() -> Any:
-    """A context that holds BLAS to one thread, restoring it on exit; every solve runs in it.
-
-    Our matrices are d x d with small d, where BLAS threads only cost: on the shared 2-core
-    machine under load, scipy's expm of a 3 x 3 matrix took 0.4-1.8 ms with two OpenBLAS threads
-    and 17-56 us with one, and batched notears-lasso in the paper setting ran 3x faster.
-    """
-    return _blas_controller().limit(limits=1, user_api="blas")
-
-
-def check_int(learner: str, key: str, value: Any, minimum: int = 1) -> None:
-    """Raise a one-line InputError unless ``value`` is an integer (a bool is not) >= ``minimum``."""
-    expect_int(f"{learner}: {key}", value, minimum)
-
-
-def check_number(learner: str, key: str, value: Any, minimum: float = 0.0, *, strict: bool = False) -> None:
-    """Raise a one-line InputError unless ``value`` is a real number >= ``minimum`` (> when
-    ``strict``); NaN and bools fail."""
-    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.number))
-    if not (ok and (value > minimum if strict else value >= minimum)):
-        raise InputError(f"{learner}: {key} must be a number {'>' if strict else '>='} {minimum:g}, got {value!r}")
-
-
-def dag_threshold(weight: np.ndarray, required: np.ndarray) -> float:
-    """The smallest t such that ``required | (weight >= t) & (weight > 0)`` is a DAG.
-
-    ``weight`` holds the |W| of the edges kept so far (0 elsewhere); ``required`` (boolean) must
-    be acyclic. Raising t only removes edges, so acyclicity is monotone in t and the answer is
-    found by bisection over the distinct positive weights; when even the largest leaves a cycle
-    (a cycle of equal weights), t is just above it and only the required edges stay.
-    """
-    values = np.unique(weight[weight > 0])
-    lo, hi = 0, len(values)  # values[hi] would be the answer; hi == len means above them all
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if is_dag(required | (weight >= values[mid])):
-            hi = mid
-        else:
-            lo = mid + 1
-    return float(values[lo]) if lo < len(values) else float(np.nextafter(values[-1], np.inf))
-
-
-REQUIRED_WEIGHT = 1.0
-"""What a required edge i -> j adds to A[i, j] inside an acyclicity function of A = W o W (NOTEARS'
-tr exp(A) - d, DAGMA's -log det(sI - A) + d log s): A + REQUIRED_WEIGHT * R with R the required
-mask is acyclic exactly when W's edges together with the required ones are, so a solver that sees
-it cannot end on a path that closes a cycle through a required edge (a reversed twin among them)."""
-
 CONSTRAINT_MODES = ("solver", "posthoc")
-
-
-class NotConvergedWarning(UserWarning):
-    """A fit stopped before meeting its tolerance; ``info_.converged`` is False."""
-
-
-def check_data(X: Any, name: str = "X", min_rows: int = 2) -> tuple[np.ndarray, list[str]]:
-    """Turn a DataFrame or array into a float64 array and column names, or raise InputError.
-
-    Rejected, each with one line that names the data (``name``, or the file a frame was read from:
-    its ``attrs["source"]``, ``data.read_table``) and the column: non-numeric columns, NaN or
-    infinite values (with the row), values whose squares overflow (``check_finite``), fewer than
-    ``min_rows`` rows, and fewer than one column. Columns whose name starts with ``_`` (such as the
-    ``_do`` intervention mark) are dropped first.
-    """
-    name = _source(X, name)
-    if isinstance(X, pd.DataFrame):
-        marked = [str(c).startswith("_") for c in X.columns]
-        if any(marked):
-            X = X.loc[:, [not m for m in marked]]
-        bad = [str(c) for c, dtype in zip(X.columns, X.dtypes) if not pd.api.types.is_numeric_dtype(dtype)
-               and not pd.api.types.is_bool_dtype(dtype)]
-        if bad:
-            column = X[bad[0]]
-            row = int(np.argmax(pd.to_numeric(column, errors="coerce").isna() & column.notna()))
-            raise InputError(f"{name}: column {bad[0]!r}, row {row + 1}: {column.iloc[row]!r} is not a number")
-        columns = [str(c) for c in X.columns]
-        arr = X.to_numpy(dtype=np.float64)
-    else:
-        try:
-            arr = np.asarray(X, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InputError(f"{name}: expected a numeric array or DataFrame") from None
-        if arr.ndim != 2:
-            raise InputError(f"{name}: expected a 2-D array, got {arr.ndim}-D")
-        columns = [f"X{i}" for i in range(arr.shape[1])]
-    if arr.shape[1] < 1:
-        raise InputError(f"{name}: no columns")
-    if arr.shape[0] < min_rows:
-        raise InputError(f"{name}: {arr.shape[0]} row(s); at least {min_rows} are needed")
-    check_finite(arr, columns, name)
-    return arr, columns
-
-
-def _source(X: Any, default: str = "X") -> str:
-    """What a data error calls ``X``: the file a frame was read from (``data.read_table``), else ``default``."""
-    return X.attrs.get("source", default) if isinstance(X, pd.DataFrame) else default
-
-
-def check_finite(arr: np.ndarray, columns: list[str], name: str) -> None:
-    """Raise an InputError naming the column and row of the first NaN or infinite value, or the
-    column whose sum of squares overflows float64 (|x| near 1e154 or above: every learner's loss
-    or covariance squares the data, and an inf there ends a fit as "converged" on nothing)."""
-    finite = np.isfinite(arr)
-    if not finite.all():
-        row, col = np.argwhere(~finite)[0]
-        raise InputError(f"{name}: column {columns[col]!r}, row {row + 1}: {arr[row, col]}; expected finite "
-                         "numbers")
-    with np.errstate(over="ignore"):
-        squares = np.einsum("ij,ij->j", arr, arr)
-    if not np.isfinite(squares).all():
-        col = int(np.argmax(~np.isfinite(squares)))
-        raise InputError(f"{name}: column {columns[col]!r}: values up to {np.abs(arr[:, col]).max():.3g} overflow "
-                         "float64 when squared; rescale the column")
 
 
 @functools.cache
@@ -358,10 +214,10 @@ class Learner:
 
     def _prepare(self, X: Any) -> tuple[np.ndarray, list[str]]:
         arr, columns = check_data(X, min_rows=self.min_rows)
-        self.check_size(len(columns), _source(X))
+        self.check_size(len(columns), data_source(X))
         sd = arr.std(axis=0)
         if self.rejects_constant and np.any(sd == 0):
-            raise InputError(f"{_source(X)}: column {columns[int(np.argmax(sd == 0))]!r} is constant")
+            raise InputError(f"{data_source(X)}: column {columns[int(np.argmax(sd == 0))]!r} is constant")
         if self.standardize:
             arr = (arr - arr.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
         return arr, columns
