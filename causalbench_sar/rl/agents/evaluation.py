@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ... import runs
-from ..world.vec_env import EPISODE_KEYS, SARBatch
+from ..world.batch import EPISODE_KEYS, SARBatch
 from .policy import Actor
 
 EVAL_SEED0 = 1_000_000

@@ -38,7 +38,8 @@ from stable_baselines3.common.logger import Logger
 from ... import data, executor, runs
 from ...errors import InputError, expect_int
 from ..world.scenarios import get as get_scenario
-from ..world.vec_env import SARBatch, SearchAndRescueVecEnv
+from ..world.batch import SARBatch
+from ..world.vec_env import SearchAndRescueVecEnv
 from . import mind as mind_
 from .evaluation import EVAL_SEED0, evaluate, load_curve, summarise_curve
 from .explore import ExplorationBonus

@@ -33,7 +33,7 @@ from ..agents import policy as policy_
 from ..agents import spec as spec_
 from ..agents import train as train_
 from ..world.pool import ObjectPool, pool_belief
-from ..world.vec_env import SARBatch
+from ..world.batch import SARBatch
 
 BELIEFS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
     "true": lambda p: p,
