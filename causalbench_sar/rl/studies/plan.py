@@ -20,16 +20,21 @@ import os
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import pandas as pd
 from stable_baselines3.common.logger import Logger
+
+from ... import executor, runs
+from ...errors import InputError
 
 from ..agents import evaluation as evaluation_
 from ..agents import policy as policy_
 from ..agents import spec as spec_
 from ..agents import train as train_
 from ..world.vec_env import SearchAndRescueVecEnv
+from .run import RunTask
 
 CALIBRATION = 2048
 CALIBRATION_EPISODES = 16
@@ -133,3 +138,33 @@ def estimate(todo: Sequence[tuple[Mapping[str, Any], int]], rows: pd.DataFrame, 
                     for k, r in rates.items())
     return wall, (f"{cpu / 60:.0f} CPU min at a measured share of {share:.2f} of a core per worker, load "
                   f"{load:.1f} (1-min average) when measured; {how}")
+
+
+def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str, stored: int = 0,
+              rows: pd.DataFrame | None = None) -> str:
+    """The plan in one line with its estimated wall time (``plan.estimate``: the CPU cost of the
+    timesteps still to train, their evaluations and ablations, at rates measured here now or
+    stored by the collection's earlier runs ``rows``, over the measured share of a core and the
+    parallel workers; a run folder with a checkpoint resumes from its last evaluation), the load
+    it assumed, and how many runs are already stored (skipped)."""
+    workers = jobs or executor.default_jobs()
+    done = [_trained(t) for t in tasks]
+    left = [max(0, t.options["timesteps"] - d) for t, d in zip(tasks, done)]
+    wall, how = estimate([(t.options, d) for t, d in zip(tasks, done)],
+                              pd.DataFrame() if rows is None else rows, workers)
+    where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
+    resumed = sum(d > 0 for d in done)
+    return (f"{len(tasks)} RL runs to do" + (f" ({resumed} resumed from a checkpoint)" if resumed else "")
+            + f", {sum(left):,} timesteps in all; estimated {wall / 60:.0f} min on {workers} {where} ({how})"
+            + (f"; {stored} stored runs skipped." if stored else "."))
+
+
+def _trained(task: RunTask) -> int:
+    """The timesteps a run folder already holds (its last evaluation; 0 without one)."""
+    path = Path(task.run_dir)
+    if not (path / runs.RESULTS).exists() or not (path / train_.MODEL).exists():
+        return 0
+    try:
+        return int(evaluation_.load_curve(path)["timesteps"].max())
+    except (InputError, ValueError):
+        return 0

@@ -1,5 +1,7 @@
 """Tie discovery quality to RL outcomes (``tie``) and reproduce the paper's Tables I-III
-(``reproduce_rl``): the orchestration; the report of both is ``report.tie.write_report``.
+(``reproduce_rl``): the orchestration (planning the runs and running the collection; one run and
+its summary row are ``run``, the time estimate ``plan.plan_note``); the report of both is
+``report.tie.write_report``.
 
 ``tie``: for each discovery sample size n and seed k, the ``learned`` agent's belief comes from
 a graph learned on n observational rows (its SHD against the truth is recorded), and A2C is
@@ -14,29 +16,27 @@ random numbers), so agent differences are not episode luck.
 """
 from __future__ import annotations
 
-import math
 import re
 import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
-from ... import executor, learners, metrics, runs, universes
+from ... import executor, learners, runs
 from ...errors import InputError, expect_int
-from ..agents import train as train_
-from ..agents import evaluation as evaluation_
-from ..agents import mind as mind_
 from ..agents import policy as policy_
 from ..agents import spec as spec_
 from ..agents.explore import ExplorationBonus
 from ..world import scenarios
 from ..world.vec_env import SearchAndRescueVecEnv
-from . import ablation, analysis, plan
+from . import analysis
+from .plan import plan_note
+from .run import RunTask, load_rows, run_task
+
+__all__ = ["BUDGETS", "PAPER_TABLES", "RunTask", "budget_note", "load_rows", "plan_note", "reproduce_rl",
+           "run_collection", "run_stored", "tie"]
 
 
 PAPER_TABLES: dict[str, dict[str, Any]] = {
@@ -70,87 +70,6 @@ and resumes run by run. ``medium`` reaches saturation in the paper's world (MGR 
 timesteps in one run of Table II's scenario) overnight on 2 cores: 28 runs, at most 192M timesteps
 (early stopping cuts runs that saturate), about 3.3 hours at 8,000 timesteps/s per run. ``small`` is what a session affords: its 14 runs of 1M timesteps took 21
 minutes (2 local workers, the machine shared with other jobs)."""
-
-SUMMARY_COLUMNS = ["final_mgr", "final_mtt", "final_mmi", "final_mii", "best_mgr", analysis.T_TARGET,
-                   analysis.S_TARGET, "target", "mgr_auc", "initial_mgr", "timesteps", "stopped_early", "seconds",
-                   "fps", "cpu_seconds"]
-SHIFT_COLUMNS = [f"final_shift_{m}" for m in ("mgr", "mtt", "mmi", "mii")]
-LEGACY_COLUMNS = {"timesteps_to_0.9": analysis.T_TARGET, "seconds_to_0.9": analysis.S_TARGET}
-"""Columns of collections stored before the target was a scenario's: their target was MGR 0.9."""
-
-
-@dataclass(frozen=True)
-class RunTask:
-    """One A2C run of a collection: its key (the store's cell), labels, ``train`` arguments, and
-    the collection's command line (for the run's manifest)."""
-
-    key: str
-    run_dir: str
-    labels: dict[str, Any]
-    options: dict[str, Any] = field(default_factory=dict)
-    command: list[str] | None = None
-    ablate: bool = False
-
-
-def run_task(task: RunTask) -> dict[str, Any]:
-    """Train one run (resuming it if its directory holds a checkpoint) and return its summary row:
-    the labels, ``summarise_curve`` of its curve (with a shifted world its ``final_shift_*``), for
-    a learned agent the discovered graph's scores (``shd``, ``shd_into``, ``shd_skeleton``,
-    ``precision``, ``recall``) and parents, and with ``ablate`` the trained model's scores under
-    each replaced belief (``ablation.ablate``, on the run's evaluation episodes)."""
-    result = train_.train(run_dir=task.run_dir, progress=False, command=task.command, **task.options)
-    row: dict[str, Any] = {"cell": task.key, **task.labels, "run": Path(task.run_dir).name,
-                           **{k: result.summary[k] for k in SUMMARY_COLUMNS + SHIFT_COLUMNS if k in result.summary}}
-    if task.ablate:
-        row["belief_error"] = ablation.belief_error(task.run_dir)
-        spec = spec_.RLSpec.from_dict(runs.read_manifest(task.run_dir)["spec"])
-        cpu = time.process_time()
-        row.update(ablation.ablate(task.run_dir, spec.eval_episodes))
-        row["ablation_cpu_seconds"] = time.process_time() - cpu
-    found = result.details.get("discovery")
-    if found:
-        found = {**found, "parents": result.details["belief"]["parents"]}
-    if task.labels["agent"] == "online":
-        found = online_discovery(task.run_dir)
-    if found:
-        row.update({k: found["scores"].get(k, math.nan) for k in ("shd", "shd_into", "shd_skeleton", "precision",
-                                                                   "recall")})
-        row["parents"] = ",".join(found["parents"])
-        row["discovery_failure"] = found.get("failure")
-    elif task.labels["agent"] == "oracle":
-        row.update(shd=0.0, shd_into=0.0, shd_skeleton=0.0, precision=1.0, recall=1.0)
-    if task.labels["agent"] == "online":  # last, so the store's columns keep one order whichever run ends first
-        row["pushes_to_belief"] = ablation.pushes_to_belief(task.run_dir, KNOWN)
-        row["first_fit_timesteps"] = first_fit(result.curve)
-    return {k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
-
-
-KNOWN = 0.05
-"""The belief error below which the online mind counts as knowing movability (``pushes_to_belief``)."""
-
-
-def first_fit(curve: pd.DataFrame) -> float:
-    """The first evaluated timesteps at which an online run's mind had refitted (its belief no
-    longer the 0.5 prior); NaN if it never did."""
-    if "mind_fits" not in curve:
-        return math.nan
-    fitted = curve.loc[pd.to_numeric(curve["mind_fits"], errors="coerce") > 0]
-    return float(fitted["timesteps"].iloc[0]) if len(fitted) else math.nan
-
-
-def online_discovery(run_dir: str | Path) -> dict[str, Any] | None:
-    """The online agent's last learned graph (``ablation.restored_mind``), scored against the
-    truth like a learned agent's; None when no record was saved."""
-    spec = spec_.RLSpec.from_dict(runs.read_manifest(run_dir)["spec"])
-    mind = ablation.restored_mind(run_dir, spec)
-    if mind is None:
-        return None
-    u = universes.from_spec(spec.universe)
-    order = list(u.observed)
-    adjacency = mind.learned_adjacency(order)
-    return {"scores": {**metrics.evaluate(u.true_adjacency(), adjacency, with_sid=False),
-                       "shd_into": metrics.shd_into(u.true_adjacency(), adjacency, order.index(mind_.TARGET))},
-            "parents": list(mind.parents_)}
 
 
 def run_collection(run_dir: str | Path, kind: str, spec: Mapping[str, Any], tasks: Sequence[RunTask], *,
@@ -192,29 +111,6 @@ def run_stored(store: runs.RunStore, tasks: Sequence[Any], fn: Callable[[Any], d
                 advance()
     store.finish(runs_run=len(todo))
     return len(todo)
-
-
-def load_rows(run_dir: str | Path) -> pd.DataFrame:
-    """The summary rows of a collection, with numeric columns numeric (NULL as NaN) and the run
-    store's sweep columns that a collection leaves empty dropped."""
-    rows = runs.load(run_dir).rename(columns=LEGACY_COLUMNS)
-    if "target" not in rows:
-        rows["target"] = 0.9
-    unused = [c for c in runs.BASE_COLUMNS if c not in ("cell", "universe", "learner", "n", "seed", "seconds")]
-    rows = rows.drop(columns=[c for c in unused if c in rows and rows[c].isna().all()])
-    for col in [*SUMMARY_COLUMNS, *SHIFT_COLUMNS, "n", "shd", "shd_into", "shd_skeleton", "precision", "recall"]:
-        if col in rows.columns and col != "stopped_early":
-            rows[col] = pd.to_numeric(rows[col], errors="coerce")
-    return rows
-
-
-def with_belief_error(rows: pd.DataFrame, root: Path) -> pd.DataFrame:
-    """The rows with ``belief_error`` (``ablation.belief_error``) filled in from the run folders
-    where a collection stored before it existed lacks it."""
-    have = rows["belief_error"] if "belief_error" in rows else pd.Series(np.nan, index=rows.index)
-    fill = [ablation.belief_error(root / "runs" / r) if pd.isna(v) and a != "none" and (root / "runs" / r).exists()
-            else v for r, a, v in zip(rows["run"], rows["agent"], have)]
-    return rows.assign(belief_error=pd.to_numeric(pd.Series(fill, index=rows.index), errors="coerce"))
 
 
 def _options(universe: str, objects: int, agent: str, seed: int, timesteps: int, common: Mapping[str, Any],
@@ -346,36 +242,6 @@ DEFAULT_LEARNER: LearnerSpec = ("ges", {})
 """GES (causal-learn, BIC): on paper-3var-two-parents it finds the collider texture -> movability
 <- shape from about 8 rows (SHD 2 at n = 2 to 0 from n = 32), where the paper's notears-lasso
 (w_threshold 0.8) keeps SHD 2 up to n = 64 (README)."""
-
-
-def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str, stored: int = 0,
-              rows: pd.DataFrame | None = None) -> str:
-    """The plan in one line with its estimated wall time (``plan.estimate``: the CPU cost of the
-    timesteps still to train, their evaluations and ablations, at rates measured here now or
-    stored by the collection's earlier runs ``rows``, over the measured share of a core and the
-    parallel workers; a run folder with a checkpoint resumes from its last evaluation), the load
-    it assumed, and how many runs are already stored (skipped)."""
-    workers = jobs or executor.default_jobs()
-    done = [_trained(t) for t in tasks]
-    left = [max(0, t.options["timesteps"] - d) for t, d in zip(tasks, done)]
-    wall, how = plan.estimate([(t.options, d) for t, d in zip(tasks, done)],
-                              pd.DataFrame() if rows is None else rows, workers)
-    where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
-    resumed = sum(d > 0 for d in done)
-    return (f"{len(tasks)} RL runs to do" + (f" ({resumed} resumed from a checkpoint)" if resumed else "")
-            + f", {sum(left):,} timesteps in all; estimated {wall / 60:.0f} min on {workers} {where} ({how})"
-            + (f"; {stored} stored runs skipped." if stored else "."))
-
-
-def _trained(task: RunTask) -> int:
-    """The timesteps a run folder already holds (its last evaluation; 0 without one)."""
-    path = Path(task.run_dir)
-    if not (path / runs.RESULTS).exists() or not (path / train_.MODEL).exists():
-        return 0
-    try:
-        return int(evaluation_.load_curve(path)["timesteps"].max())
-    except (InputError, ValueError):
-        return 0
 
 
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
