@@ -29,7 +29,7 @@ named once in each figure's legend."""
 BETTER_WORD = {"higher": "higher is better", "lower": "lower is better", "neither": "closer to the truth is better"}
 
 
-def _band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False, marker: str = "o",
+def band(ax: Any, curve: pd.DataFrame, colour: Any, label: str, *, dashed: bool = False, marker: str = "o",
           min_success: int | None = None) -> set[str]:
     """One curve: its mean line with its CI band (a baseline: the line alone). Points resting on
     fewer successful datasets than ``min_success`` (default: all) are drawn hollow, every point
@@ -88,7 +88,7 @@ def curves_figure(summary: pd.DataFrame, U: str, metric_names: Sequence[str], *,
             for L in order:
                 curve = curve_of(summary, U, L, metric)
                 if len(curve):
-                    marks |= _band(ax, curve, colours[L], L, dashed=is_baseline(L), min_success=min_success)
+                    marks |= band(ax, curve, colours[L], L, dashed=is_baseline(L), min_success=min_success)
             ax.set_xlabel("samples n")
             ax.set_ylabel(metric)
             ax.set_title(f"{metric} ({BETTER_WORD[metrics.BETTER.get(metric, 'neither')]})", fontsize=10)
@@ -128,7 +128,7 @@ def twin_figure(summary: pd.DataFrame, panels: Sequence[str], learner: str, shd:
             for axis, metric, colour, marker in ((ax, shd, c_shd, "o"), (right, precision, c_prec, "^")):
                 curve = curve_of(summary, U, learner, metric)
                 if len(curve):
-                    marks |= _band(axis, curve, colour, f"{learner}: {metric}", marker=marker,
+                    marks |= band(axis, curve, colour, f"{learner}: {metric}", marker=marker,
                                    min_success=min_success)
                 base = curve_of(summary, U, "empty", metric)
                 if len(base):

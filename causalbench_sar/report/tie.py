@@ -21,10 +21,10 @@ from ..errors import InputError
 from ..rl.studies import analysis, transplant
 from ..rl.studies import run as run_
 from ..rl.studies import tie as tie_
-from .page import embed, page, paragraphs, table
-from .tie_figures import curves_figure, label_of, outcome_figure, run_curves, strip_section
-from .tie_sections import (checks_section, layout_table, overview, shift_section, tie_scores, transplant_section,
-                           trend_section)
+from .page import beside, embed, page, paragraphs, table
+from .tie_figures import curves_figure, first_arms, first_figure, label_of, outcome_figure, run_curves, strip_section
+from .tie_sections import (checks_section, key_findings, layout_table, overview, shift_section, tie_scores,
+                           transplant_section, trend_section)
 
 __all__ = ["checks_section", "curves_figure", "layout_table", "outcome_figure", "shift_section", "transplant_section",
            "trend_section", "write_report"]
@@ -47,7 +47,7 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     sections: list[tuple[str, str]] = [("Run", overview(kind, manifest, rows, root))]
     if kind == "tie":
         spec = manifest["spec"]
-        sections.insert(0, ("Checks: does causal knowledge pay here, and is the belief used?", checks_section(rows, spec)))
+        sections.insert(0, ("Checks: does causal knowledge pay here, and is the belief used?", checks_section(rows, spec, verdicts=False)))
         if "final_shift_mgr" in rows:
             sections.insert(1, ("The shift: what each agent loses when the correlate stops correlating",
                                 shift_section(rows)))
@@ -114,7 +114,15 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     meta = pd.DataFrame([(k, v if isinstance(v, str) else json.dumps(v, default=str)) for k, v in manifest.items()],
                         columns=["field", "value"])
     sections.append(("Run metadata", table(meta)))
+    lead = key_findings(kind, manifest, rows, root)
+    if len(curves):
+        target = float(rows["target"].dropna().iloc[0]) if rows["target"].notna().any() else 0.9
+        lead = beside(lead, embed(first_figure(first_arms(curves), target), out, "first",
+                                  "MGR against timesteps per arm", "Learning curves of each arm: evaluation MGR (the share of the fixed evaluation "
+                                  "episodes reaching the goal), mean over seeds with its 95% t band (none with one "
+                                  f"seed); the dotted line is the target MGR {target:g}. Learned agents at their "
+                                  "largest n; every curve: \"Learning curves\" below."))
     index = out / "index.html"
     title = "causalbench RL: " + ("discovery quality vs RL outcome" if kind == "tie" else "Tables I–III")
-    index.write_text(page(title, sections), encoding="utf-8")
+    index.write_text(page(title, sections, lead), encoding="utf-8")
     return index

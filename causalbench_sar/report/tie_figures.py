@@ -21,6 +21,7 @@ from ..rl.agents import policy as policy_
 from ..rl.agents import spec as spec_
 from ..rl.agents import train as train_
 from ..rl.studies import analysis
+from .figures import band
 from .page import img, png_uri, style
 
 OUTCOMES = ((analysis.T_TARGET, "timesteps to the target MGR (lower is better)"),
@@ -37,7 +38,8 @@ def run_curves(rows: pd.DataFrame, root: Path) -> pd.DataFrame:
         if (path / runs.RESULTS).exists():
             c = evaluation_.load_curve(path)[["timesteps", "mgr", "mtt", "mmi", "mii"]]
             parts.append(c.assign(cell=r["cell"], agent=r["agent"], n=r["n"], seed=r["seed"], objects=r["objects"],
-                                  table=r.get("table"), algo=r.get("algo"), explore=r.get("explore")))
+                                  table=r.get("table"), algo=r.get("algo"), explore=r.get("explore"),
+                                  learner=r.get("learner")))
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
@@ -73,29 +75,76 @@ def outcome_figure(rows: pd.DataFrame, x: str, xlabel: str, binned: bool = False
         centre = (edges[1:] + edges[:-1]) / 2 if len(edges) > 1 else edges
         at = np.clip(np.searchsorted(edges, learned[x], side="right") - 1, 0, len(centre) - 1)
         learned = learned.assign(**{x: centre[at]})
+    names = sorted(learned["learner"].fillna("–").unique())
+    colours = dict(zip(names, sns.color_palette(n_colors=max(len(names), 1))))
     with style():
         fig = Figure(figsize=(4.6 * len(OUTCOMES), 3.6))
         axes = fig.subplots(1, len(OUTCOMES), squeeze=False)[0]
+        legend: dict[str, Any] = {}
         for ax, (metric, title) in zip(axes, OUTCOMES):
             _bounds(ax, data, metric)
-            for (lname, part), colour in zip(learned.groupby(learned["learner"].fillna("–")), sns.color_palette()):
+            shown = learned.dropna(subset=[metric])  # a run that did not reach the target has no value: left out
+            for lname, part in shown.groupby(shown["learner"].fillna("–")):
+                colour = colours[lname]
                 ax.scatter(part[x], part[metric], s=14, color=colour, alpha=0.45, lw=0)
                 g = part.groupby(x)[metric].apply(lambda v: stats.t_interval(v)).apply(pd.Series)
                 g.columns = ["mean", "low", "high"]
                 yerr = np.vstack([g["mean"] - g["low"], g["high"] - g["mean"]]).clip(min=0)
                 ax.errorbar(g.index, g["mean"], yerr=np.nan_to_num(yerr), color=colour, marker="o", ms=4, capsize=3,
                             label=f"Learned, {lname} (mean, 95% CI)")
-            online = data[data["agent"] == "online"].dropna(subset=[x]) if x in data else data.iloc[:0]
+            online = data[data["agent"] == "online"].dropna(subset=[x, metric]) if x in data else data.iloc[:0]
             if len(online):
                 ax.scatter(online[x], online[metric], s=28, marker="^", color="tab:purple",
                            label="Online (each run at its last graph's SHD)")
+            if shown.empty and online.empty:
+                ax.text(0.5, 0.5, "not reached by any run" if metric == analysis.T_TARGET else "no values",
+                        transform=ax.transAxes, ha="center", va="center", color="0.35")
             ax.set_xlabel(xlabel)
             ax.set_title(title, fontsize=10)
-            if x == "n":
+            if x == "n" and (shown[x] > 0).any():  # a log axis needs a positive value drawn on it
                 ax.set_xscale("log", base=2)
-        handles, labels = axes[0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, -0.02))
+            for handle, label in zip(*ax.get_legend_handles_labels()):
+                legend.setdefault(label, handle)
+        fig.legend(list(legend.values()), list(legend), loc="lower center", ncol=3, frameon=False,
+                   bbox_to_anchor=(0.5, -0.02))
         fig.tight_layout(rect=(0, 0.12, 1, 1))
+    return fig
+
+
+def first_arms(curves: pd.DataFrame) -> pd.DataFrame:
+    """The curves the first screen shows: every arm but the learned one, and the learned agent at
+    its largest n per learner (labelled with the learner when there are several)."""
+    learned = curves[curves["agent"] == "learned"]
+    if learned.empty:
+        return curves
+    top = learned.groupby(learned["learner"].fillna("–"))["n"].transform("max") == learned["n"]
+    keep = learned[top]
+    if keep["learner"].nunique() > 1:
+        keep = keep.assign(label=[f"Learned, {lr} (n={int(n)})" for lr, n in zip(keep["learner"], keep["n"])])
+    return pd.concat([curves[curves["agent"] != "learned"], keep], ignore_index=True)
+
+
+def first_figure(curves: pd.DataFrame, target: float) -> Figure:
+    """The first screen's figure: evaluation MGR against timesteps, one line per arm (``first_arms``)
+    with the mean over seeds and its 95% t band (``stats.t_interval`` per evaluation; a run that
+    stopped early keeps its last evaluation), drawn by the discovery report's ``figures.band``; the
+    target MGR as a dotted line."""
+    with style():
+        fig = Figure(figsize=(6.2, 3.9))
+        ax = fig.subplots()
+        for (label, g), colour in zip(curves.groupby("label", sort=True), sns.color_palette(n_colors=12)):
+            wide = g.pivot_table(index="timesteps", columns="cell", values="mgr").sort_index().ffill()
+            ci = np.array([stats.t_interval(row.dropna().to_numpy()) for _, row in wide.iterrows()]).reshape(-1, 3)
+            seeds = g["cell"].nunique()
+            curve = pd.DataFrame({"n": wide.index, "mean": ci[:, 0], "ci_low": ci[:, 1], "ci_high": ci[:, 2]})
+            band(ax, curve, colour, f"{label} ({seeds} seed{'s' * (seeds != 1)})")
+        ax.axhline(target, color="0.25", ls=":", lw=1.4, label=f"target MGR {target:g}")
+        ax.set_xlabel("training timesteps")
+        ax.set_ylabel("evaluation MGR (share reaching the goal)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title("Learning curves: mean over seeds, 95% band", fontsize=10)
+        ax.legend(fontsize=7, frameon=False, loc="best")
+        fig.tight_layout()
     return fig
 
 

@@ -3,6 +3,7 @@ checks, the shift, belief transplants, the trends, the paper's Tables I-III layo
 collection's overview."""
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -60,11 +61,56 @@ def layout_table(rows: pd.DataFrame, paper: Mapping[tuple[str, int], tuple[float
     return pd.DataFrame(out)
 
 
+def first_spec(rows: pd.DataFrame, root: Path) -> spec_.RLSpec | None:
+    """The spec of the collection's first stored run (its world and A2C settings), or None."""
+    first = next((root / "runs" / r for r in rows["run"] if (root / "runs" / r / runs.MANIFEST).exists()), None)
+    return spec_.RLSpec.from_dict(runs.read_manifest(first)["spec"]) if first else None
+
+
+def _reached_line(rows: pd.DataFrame) -> str:
+    """Timesteps to the target per arm, over the runs that reached it; "not reached" where none did."""
+    data = analysis.with_arms(rows)
+    if analysis.T_TARGET not in data:
+        return ""
+    target = float(data["target"].iloc[0]) if "target" in data else math.nan
+    parts = [f"{a} {analysis._mean_text(g[analysis.T_TARGET].astype(float) / 1000, analysis.T_TARGET)}"
+             for a, g in data.groupby("arm", sort=False) if a.split("/")[0].split("+")[0] != "learned"]
+    return (f"Timesteps to the target MGR {target:g}, in thousands (mean over the runs that reached it, 95% t "
+            "interval; a run that did not reach it is \"not reached\", never the budget): " + "; ".join(parts) + ".")
+
+
+def key_findings(kind: str, manifest: Mapping[str, Any], rows: pd.DataFrame, root: Path) -> str:
+    """The first screen's box: what the collection tests, then for a tie collection the no-signal
+    warning before the verdicts it overrides and each check's verdict in plain words
+    (``checks.check_lines``: "not testable: N seeds" below ``analysis.MIN_SEEDS``), then timesteps
+    to the target per arm with censored runs as "not reached"."""
+    spec, run = manifest["spec"], first_spec(rows, root)
+    seeds = int(rows["seed"].nunique())
+    order = {a: (AGENT_ORDER.get(a.split("/")[0].split("+")[0], 9), a) for a in set(analysis.arm(rows))}
+    arms = ", ".join(sorted(order, key=order.get))
+    if kind == "tie":
+        what = (f"What this collection tests: whether causal knowledge makes A2C learn faster in {spec['scenario']} "
+                f"({spec['universe']}, {spec['objects']} objects): the arms {arms}, {seeds} seed{'s' * (seeds != 1)} "
+                f"of {int(spec['timesteps']):,} timesteps each, paired by seed.")
+        if run is not None and not run.show_features:
+            what += (" The oracle is handed labels the baseline cannot see: this is not a fair test of causal "
+                     "knowledge.")
+        warning, lines = checks.check_lines(rows, _eval_episodes(spec))
+    else:
+        what = (f"What this collection tests: the paper's Tables {', '.join(spec['tables'])} (causal = oracle, "
+                f"non-causal = none) at the budget {spec['budget']!r}, {seeds} seed{'s' * (seeds != 1)} per scenario; "
+                "our numbers beside the paper's below.")
+        warning, lines = "", []
+    lines = [what, *lines, *filter(None, [_reached_line(rows)])]
+    return ('<section id="key-findings" class="key"><h2>Key findings</h2>'
+            + paragraphs(lines[:1]) + (paragraphs([warning], cls="note") if warning else "")
+            + paragraphs(lines[1:]) + "</section>")
+
+
 def overview(kind: str, manifest: Mapping[str, Any], rows: pd.DataFrame, root: Path) -> str:
     """The collection in plain words: runs, time, the world and A2C settings of its runs (read
     from the first run's own spec), evaluation, and what the none agent sees."""
-    first = next((root / "runs" / r for r in rows["run"] if (root / "runs" / r / runs.MANIFEST).exists()), None)
-    spec = spec_.RLSpec.from_dict(runs.read_manifest(first)["spec"]) if first else None
+    spec = first_spec(rows, root)
     lines = [f"{len(rows)} of {manifest.get('expected_cells', len(rows))} A2C runs stored "
              f"({kind}); {int(rows['stopped_early'].fillna(False).astype(bool).sum())} stopped early.",
              f"Total training time {rows['seconds'].sum() / 60:.1f} min; median speed "
@@ -113,12 +159,15 @@ def tie_scores(rows: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
-def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any]) -> str:
+def checks_section(rows: pd.DataFrame, spec: Mapping[str, Any], verdicts: bool = True) -> str:
     """The built-in checks (``checks.check_lines``): the no-signal warning first, then the verdicts
-    in plain words, the value tables (oracle, and online, against the best model-free arm) and the
-    ablation."""
-    warning, lines = checks.check_lines(rows, _eval_episodes(spec))
-    body = (paragraphs([warning], cls="note") if warning else "") + paragraphs(lines)
+    in plain words (or, with ``verdicts`` False, a pointer to the key findings that hold them), the
+    value tables (oracle, and online, against the best model-free arm) and the ablation."""
+    if verdicts:
+        warning, lines = checks.check_lines(rows, _eval_episodes(spec))
+        body = (paragraphs([warning], cls="note") if warning else "") + paragraphs(lines)
+    else:
+        body = paragraphs(["The verdicts in words are in the key findings at the top; here their tables."])
     for arm in ("oracle", "online"):
         value = analysis.causal_value(rows, arm) if arm in set(analysis.arm(rows)) else pd.DataFrame()
         if len(value):
