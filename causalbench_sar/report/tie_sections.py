@@ -73,8 +73,12 @@ def _reached_line(rows: pd.DataFrame) -> str:
     if analysis.T_TARGET not in data:
         return ""
     target = float(data["target"].iloc[0]) if "target" in data else math.nan
-    parts = [f"{a} {analysis._mean_text(g[analysis.T_TARGET].astype(float) / 1000, analysis.T_TARGET)}"
-             for a, g in data.groupby("arm", sort=False) if a.split("/")[0].split("+")[0] != "learned"]
+    data = data[data["agent"] != "learned"]
+    tables = "table" in data and data["table"].notna().any()  # a reproduction: per table, never pooled
+    keys = [data["table"].map(lambda t: f"Table {t} "), data["arm"]] if tables else [data["arm"].map(lambda _: ""),
+                                                                                    data["arm"]]
+    parts = [f"{t}{a} {analysis._mean_text(g[analysis.T_TARGET].astype(float) / 1000, analysis.T_TARGET)}"
+             for (t, a), g in data.groupby(keys, sort=False)]
     return (f"Timesteps to the target MGR {target:g}, in thousands (mean over the runs that reached it, 95% t "
             "interval; a run that did not reach it is \"not reached\", never the budget): " + "; ".join(parts) + ".")
 
@@ -97,7 +101,8 @@ def key_findings(kind: str, manifest: Mapping[str, Any], rows: pd.DataFrame, roo
                      "knowledge.")
         warning, lines = checks.check_lines(rows, _eval_episodes(spec))
     else:
-        what = (f"What this collection tests: the paper's Tables {', '.join(spec['tables'])} (causal = oracle, "
+        tables = f"Table{'s' * (len(spec['tables']) > 1)} {', '.join(spec['tables'])}"
+        what = (f"What this collection tests: the paper's {tables} (causal = oracle, "
                 f"non-causal = none) at the budget {spec['budget']!r}, {seeds} seed{'s' * (seeds != 1)} per scenario; "
                 "our numbers beside the paper's below.")
         warning, lines = "", []
