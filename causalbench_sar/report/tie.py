@@ -117,16 +117,18 @@ def write_report(run_dir: str | Path, out_dir: str | Path) -> Path:
     lead = key_findings(kind, manifest, rows, root)
     if len(curves):
         target = float(rows["target"].dropna().iloc[0]) if rows["target"].notna().any() else 0.9
-        shown, where, rest = first_arms(curves), "Learned agents at their largest n", '"Learning curves" below'
+        learned = (curves["agent"] == "learned").any()
+        shown, rest = first_arms(curves), '"Learning curves" below'
+        where = " Learned agents at their largest n." if learned else ''
         if kind != "tie":  # one scenario: the first table at its most objects
             t = manifest["spec"]["tables"][0]
             shown = curves[curves["table"] == t]
             shown = shown[shown["objects"] == shown["objects"].max()]
-            where, rest = f"Table {t}, {int(shown['objects'].max())} objects", "each table's curves below"
+            where, rest = f" Table {t}, {int(shown['objects'].max())} objects.", "each table's curves below"
         lead = beside(lead, embed(first_figure(shown, target), out, "first", "MGR against timesteps per arm",
                                   "Learning curves of each arm: evaluation MGR (the share of the fixed evaluation "
                                   "episodes reaching the goal), mean over seeds with its 95% t band (none with one "
-                                  f"seed); the dotted line is the target MGR {target:g}. {where}; every curve: {rest}."))
+                                  f"seed); the dotted line is the target MGR {target:g}.{where} Every curve: {rest}."))
     index = out / "index.html"
     title = "causalbench RL: " + ("discovery quality vs RL outcome" if kind == "tie" else "Tables I–III")
     index.write_text(page(title, sections, lead), encoding="utf-8")
