@@ -5,9 +5,8 @@ transaction per completed task, in SQLite's WAL mode, so a process killed at any
 (kill -9) leaves every committed cell intact and the file readable; a cell is either wholly in
 the table or not at all. Columns are added as new metric names appear.
 
-The manifest records what the run is (its sweep spec, compared on resume so that two different
-sweeps never mix in one directory) and where it came from: command lines, package versions,
-git commit, seeds and times. It is replaced atomically (write, then rename).
+The manifest (``manifest``) records what the run is (its sweep spec, compared on resume so that two
+different sweeps never mix in one directory) and where it came from; ``listing`` lists runs.
 """
 from __future__ import annotations
 
@@ -17,12 +16,9 @@ import fcntl
 import json
 import math
 import os
-import platform
 import sqlite3
-import subprocess
 import sys
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -30,12 +26,11 @@ import pandas as pd
 
 from . import executor
 from .errors import InputError, Interrupted
+from .manifest import (MANIFEST, _first_difference, _json_default, git_commit, now, package_versions,
+                       read_manifest, write_manifest)  # also runs.* for callers
 
 RESULTS = "results.sqlite"
-MANIFEST = "manifest.json"
 LOCK = ".lock"
-PACKAGES = ("causalbench_sar", "numpy", "scipy", "pandas", "networkx", "torch", "cdt", "gadjid",
-            "CausalDisco", "joblib", "dask", "distributed", "gymnasium", "stable-baselines3")
 # Columns every results table starts with, and their SQLite types; metric columns are REAL.
 BASE_COLUMNS = {
     "cell": "TEXT PRIMARY KEY", "universe": "TEXT", "universe_params": "TEXT", "learner": "TEXT",
@@ -44,74 +39,6 @@ BASE_COLUMNS = {
     "h": "REAL", "seconds": "REAL", "error": "TEXT",
 }
 ORDER = ["universe", "universe_params", "learner", "learner_params", "n", "replicate", "restart"]
-
-
-def now() -> str:
-    """The current UTC time in ISO 8601, to the second."""
-    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
-
-
-def package_versions() -> dict[str, str | None]:
-    """Installed versions of the packages that shape results (None where one is missing)."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
-def git_commit() -> dict[str, Any] | None:
-    """The git commit of the toolkit's source tree and whether it had local changes, if in git."""
-    here = Path(__file__).resolve().parent
-    try:
-        head = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return {"commit": head, "dirty": bool(dirty)}
-
-
-def _json_default(value: Any) -> Any:
-    if hasattr(value, "item"):  # numpy scalars
-        return value.item()
-    return str(value)
-
-
-def read_manifest(run_dir: str | Path) -> dict[str, Any]:
-    """The manifest of a run directory; a missing or unreadable one is an InputError."""
-    path = Path(run_dir) / MANIFEST
-    if not path.exists():
-        raise InputError(f"{run_dir}: not a run directory (no {MANIFEST})")
-    try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: unreadable manifest ({exc})") from None
-
-
-def write_manifest(run_dir: str | Path, manifest: Mapping[str, Any]) -> Path:
-    """Write the manifest atomically: to a temporary file, flushed, then renamed over the old one."""
-    path = Path(run_dir) / MANIFEST
-    tmp = path.with_suffix(".json.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(manifest, fh, indent=2, sort_keys=False, default=_json_default)
-        fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
-
-
-def _first_difference(old: Any, new: Any, where: str = "") -> str:
-    """The first place two JSON values differ, as ``field: old -> new``."""
-    if isinstance(old, dict) and isinstance(new, dict):
-        for key in list(old) + [k for k in new if k not in old]:
-            if old.get(key) != new.get(key):
-                return _first_difference(old.get(key), new.get(key), f"{where}.{key}" if where else key)
-    return f"{where or 'spec'}: {json.dumps(old, default=str)} -> {json.dumps(new, default=str)}"
 
 
 def _sql_type(value: Any) -> str:
@@ -400,57 +327,11 @@ def _counts(path: Path) -> tuple[int, int]:
     return int(total), int(failed or 0)
 
 
-LIST_COLUMNS = ["run_dir", "kind", "created", "universes", "learners", "cells", "expected_cells", "failed",
-                "finished", "problem"]
-"""The columns of ``list_runs``."""
 
+def __getattr__(name: str) -> Any:
+    """``runs.list_runs`` and ``runs.LIST_COLUMNS``, which live in ``listing`` (it reads this module)."""
+    if name in ("list_runs", "LIST_COLUMNS"):
+        from . import listing
 
-def _names(spec: Mapping[str, Any]) -> dict[str, str]:
-    """The universes and learners a run's spec names, for ``list_runs``: a sweep's lists, one RL
-    run's or a tie collection's universe (and learner), an active run's strategies."""
-    def first(items: Any) -> str:
-        return ",".join(str(i[0]) if isinstance(i, (list, tuple)) else str(i) for i in items or [])
-
-    return {"universes": first(spec.get("universes")) or str(spec.get("universe") or ""),
-            "learners": first(spec.get("learners")) or first(spec.get("strategies")) or str(spec.get("learner") or "")}
-
-
-def list_runs(root: str | Path = "runs") -> pd.DataFrame:
-    """One row per run directory under ``root`` (searched recursively for manifests): its path,
-    kind, creation time, universes, learners, stored and expected cells, failed cells, whether
-    the last invocation finished, and ``problem``: why the manifest or the store cannot be read
-    ("" when both can; such a run is listed with what could be read, never skipped). The counts
-    are nullable integers (missing where unknown). A missing ``root`` is an InputError."""
-    if not Path(root).is_dir():
-        raise InputError(f"--root {root}: no such folder")
-    rows = []
-    for manifest_path in sorted(Path(root).glob(f"**/{MANIFEST}")):
-        run_dir = manifest_path.parent
-        problem = ""
-        try:
-            manifest = read_manifest(run_dir)
-            if not isinstance(manifest, dict):
-                raise InputError(f"{manifest_path}: not a JSON object")
-        except InputError:
-            manifest, problem = {}, f"{MANIFEST} unreadable"
-        spec = manifest.get("spec") if isinstance(manifest.get("spec"), dict) else {}
-        stored, failed = 0, 0
-        if (run_dir / RESULTS).exists():
-            bad = store_problem(run_dir / RESULTS)
-            if bad:
-                problem = "; ".join(filter(None, [problem, f"{RESULTS} {bad}"]))
-                stored = failed = None
-            else:
-                stored, failed = _counts(run_dir / RESULTS)
-        history = manifest.get("history") or [{}]
-        rows.append({
-            "run_dir": str(run_dir), "kind": manifest.get("kind"), "created": manifest.get("created"),
-            **_names(spec),
-            "cells": stored, "expected_cells": manifest.get("expected_cells"), "failed": failed,
-            "finished": history[-1].get("finished") is not None if manifest else None, "problem": problem,
-        })
-    df = pd.DataFrame(rows, columns=LIST_COLUMNS)
-    for column in ("cells", "expected_cells", "failed"):
-        df[column] = df[column].astype("Int64")
-    df["finished"] = df["finished"].astype("boolean")
-    return df
+        return getattr(listing, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -14,9 +14,9 @@ runs_app = typer.Typer(no_args_is_help=True, cls=_Group, help="Stored runs.")
 def runs_list(root: Path = typer.Option(Path("runs"), "--root", help="Where to look for runs."),
               as_json: AsJson = False) -> None:
     """List the runs under a folder: kind, universes, learners, cells stored and expected."""
-    from .. import runs
+    from .. import listing
 
-    df = runs.list_runs(root)
+    df = listing.list_runs(root)
     if as_json:
         _emit(df.astype(object).where(df.notna(), None).to_dict(orient="records"))
         return

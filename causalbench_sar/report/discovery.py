@@ -1,13 +1,11 @@
 """The discovery report's sections and ``write_report``, which puts them on one page: the key
 findings first, then one explanation of the terms, then a figure per question, with the long
-tables and the run metadata in collapsed ``<details>``."""
+tables and the run metadata in collapsed ``<details>`` (the diagnostic sections are ``diagnostics``'s)."""
 from __future__ import annotations
 
-import json
 import os
-import shlex
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -15,41 +13,19 @@ import pandas as pd
 
 from .. import beats, curves
 from ..errors import InputError
-from .figures import curves_figure, runtime_figure, scale_figure, targets_figure, twin_figure, verdicts_figure
+from .diagnostics import artefact_section, metadata_section, runtime_section
+from .figures import curves_figure, scale_figure, targets_figure, twin_figure, verdicts_figure
 from .findings import key_findings, reading_guide
-from .labels import (CURVE_METRICS, PAPER_FIGURES, SORTABILITY, SORTABILITY_WARN, SUMMARY_METRICS, figure_of,
-                     is_baseline, label, label_by, learner_order, variables_of)
+from .labels import (CURVE_METRICS, PAPER_FIGURES, SUMMARY_METRICS, figure_of, is_baseline, label_by,
+                     learner_order, variables_of)
 from .page import beside, details, embed, fmt, img, p, page, paragraphs, png_uri, ranges, slug, span, table
 from .ranking import (class_panel, finding_lines, like_for_like, like_for_like_verdicts, ranking_section, rankings,
                       truth_notes)
 from .paper import EMPTY_COLUMN, PAPER_DISCOVERY, STABLE_SLACK, paper_comparison, paper_dict
-from .reading import (Runs, collect, dataset_table, scale_table, sortability_table, sortability_warnings,
-                      standardization, summary_table)
+from .reading import Context, collect, dataset_table, scale_table, sortability_table, summary_table
 from .stability import no_truth_lead, of_universes, stability_section, truthless
 from .tables import (TARGET, baseline_table, empty_notes, targets_tables,
                      versus_every_baseline)
-
-
-@dataclass
-class Context:
-    """What every section reads: the run, its summary, its per-dataset scores (for the paired
-    comparisons), the paper's numbers (or None), where the figures go, and the minimum of fitted
-    datasets a point needs."""
-
-    found: Runs
-    summary: pd.DataFrame
-    datasets: pd.DataFrame
-    paper: dict[str, Any] | None
-    out: Path
-    min_success: int | None
-
-    @property
-    def compared(self) -> list[str]:
-        """The metrics the report compares: the corrected ones, the CPDAG-to-CPDAG SHD where a
-        learner returns no DAG, and, in paper mode, the paper's."""
-        names = list(CURVE_METRICS) + (["cpdag_shd"] if class_panel(self.summary) else []) + (
-            [self.paper["shd_metric"], self.paper["precision_metric"]] if self.paper else [])
-        return [m for m in dict.fromkeys(names) if m in set(self.summary["metric"])]
 
 
 def _main_learner(summary: pd.DataFrame, paper: Mapping[str, Any] | None) -> str:
@@ -259,101 +235,6 @@ def _paper_section(ctx: Context, table_: pd.DataFrame) -> str:
                       + table(table_)))
 
 
-def _artefact_section(ctx: Context, table_: pd.DataFrame) -> str:
-    found, summary = ctx.found, ctx.summary
-    present = [c for c in SORTABILITY if c in table_.columns]
-    if not present:
-        return p("This run stores no sortability values.")
-    standardized = standardization(found.manifests)[1]
-    warnings_ = sortability_warnings(table_, standardized)
-    parts = []
-    for col, word in (("var_sortability", "variance"), ("r2_sortability", "R^2 given all other variables")):
-        high = table_.loc[table_[col] > SORTABILITY_WARN, "U"].tolist() if col in present else []
-        if high:
-            parts.append(p(f"{col} above {fmt(SORTABILITY_WARN)} in {', '.join(high)}: sorting by {word} alone "
-                           "recovers most of the causal order there"
-                           + (" (the learners saw standardised data, so not by variance)." if standardized and
-                              col == "var_sortability" else "; compare the learners with the sortnregress baselines."),
-                           "note"))
-    if not parts:
-        parts.append(p(f"No universe's mean var- or R^2-sortability at its largest n exceeds {fmt(SORTABILITY_WARN)}."))
-    sorters = [b for b in ("sortnregress", "r2-sortnregress") if b in set(summary["learner"])]
-    if not sorters:
-        parts.append(p("This run has no sortnregress baseline (add --learner sortnregress, or --sortnregress "
-                       "to a curve sweep).", "note"))
-    why = ("Var-sortability and R^2-sortability (Reisach et al. 2021, 2023): over pairs joined by a directed path "
-           "of the truth, the share whose variance (or R^2 given all other variables) rises along the path; 0.5 "
-           "is chance, 1 means sorting by the score alone gives the causal order. Mean over each universe's "
-           "datasets at its largest sampled n (never averaged over n: at tiny n the estimate sits near 0.5 by noise; "
-           f"the second table gives every n); undefined where the truth has no edge. Above {fmt(SORTABILITY_WARN)} a learner's numbers "
-           "may reflect the data's scale, not learning: compare them with the sortnregress baselines"
-           + (f" ({' and '.join(sorters)} run beside the learners here)." if sorters else "."))
-    per_n = sortability_table(found.rows, per_n=True)
-    parts.append(details("Sortability per universe, and the warnings in full", p(why) + (
-        paragraphs(warnings_, "note") if warnings_ else "") + table(
-        table_.drop(columns=["universe", "universe_params"]).rename(columns={"U": "universe"}))
-        + p("Every sampled n:") + table(per_n.drop(columns=["universe", "universe_params"]).rename(
-            columns={"U": "universe"}))))
-    return "".join(parts)
-
-
-def _runtime_section(ctx: Context) -> str:
-    rows = label(ctx.found.rows)
-    order = learner_order(rows)
-    ok = rows["error"] == ""
-    not_converged = rows["converged"].astype("boolean").eq(False).fillna(False)
-    raised = (rows["dag_threshold"].notna() if "dag_threshold" in rows.columns
-              else pd.Series(False, index=rows.index))
-    per = []
-    for L in order:
-        mine = rows["L"] == L
-        secs = rows.loc[mine & ok, "seconds"].dropna()
-        iters = rows.loc[mine & ok, "iterations"].dropna()
-        per.append((L, int(mine.sum()), int((mine & ~ok).sum()), int((mine & not_converged).sum()),
-                    int((mine & raised).sum()), secs.median(), secs.quantile(0.9), secs.sum(), iters.median()))
-    stats = pd.DataFrame(per, columns=["learner", "fits", "failed", "not converged", "threshold raised to a DAG",
-                                       "median s/fit", "90th pct s/fit", "total s", "median iterations"])
-    how = ("Seconds per fit as the learner reports them (a batched fit_many call shares its time among its fits). "
-           "Failed fits raised an error; non-converged fits ran out of iterations or tolerance and still return "
-           "a graph. \"Threshold raised to a DAG\" counts the fits whose thresholded graph had a cycle: the "
-           "threshold was raised to the smallest value that leaves a DAG (as GOLEM's and DAGMA's reference code "
-           "do), recorded as dag_threshold.")
-    parts = [embed(runtime_figure(rows, order), ctx.out, "runtime", "seconds per fit by learner",
-                   "Seconds per successful fit, by learner (log scale)."),
-             details("Table: fits, failures, convergence and seconds per learner", p(how) + table(stats, digits=4))]
-    if (~ok).any():
-        errors = rows[~ok].assign(message=rows.loc[~ok, "error"].str.slice(0, 200))
-        grid = sorted(rows["n"].unique())
-        errs = [(L, msg, len(g), ranges(sorted(g["n"].unique()), grid))
-                for (L, msg), g in errors.groupby(["L", "message"], sort=False)]
-        parts.append(details(f"Errors ({int((~ok).sum())} failed fits)",
-                             table(pd.DataFrame(errs, columns=["learner", "error", "fits", "at n"]))))
-    return "".join(parts)
-
-
-def _manifest_value(key: str, value: Any) -> str:
-    if key == "command" and isinstance(value, list):
-        return shlex.join(str(v) for v in value)
-    if key == "versions" and isinstance(value, dict):
-        return ", ".join(f"{k} {v}" for k, v in value.items())
-    if key == "git" and isinstance(value, dict):
-        return f"{value.get('commit')}" + (" (with local changes)" if value.get("dirty") else "")
-    if key == "history" and isinstance(value, list):
-        return "; ".join(f"started {h.get('started')}, finished {h.get('finished') or 'no'}: "
-                         f"{shlex.join(str(c) for c in h.get('command', []))}" for h in value)
-    if isinstance(value, (dict, list)):
-        return json.dumps(value, sort_keys=True, default=str)
-    return str(value)
-
-
-def _metadata_section(found: Runs, run_dir: Path) -> str:
-    parts = []
-    for path, manifest in found.manifests:
-        where = path.relative_to(run_dir) if path != run_dir else Path(".")
-        kv = pd.DataFrame([(k, _manifest_value(k, v)) for k, v in manifest.items()], columns=["field", "value"])
-        parts.append(details(f"Manifest: {run_dir.name if str(where) == '.' else where}", table(kv)))
-    return "".join(parts) or p("No manifest found.")
-
 
 def _extra(body: str | os.PathLike[str]) -> str:
     if isinstance(body, os.PathLike):
@@ -402,8 +283,8 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     if found.rows.empty:  # nothing to score: graphs, times and the metadata
         out.mkdir(parents=True, exist_ok=True)
         ctx = Context(replace(found, rows=every_row), pd.DataFrame(), pd.DataFrame(), None, out, min_success)
-        body = graphs + [("Runtime, convergence and errors", _runtime_section(ctx)),
-                         ("Run metadata", _metadata_section(found, run_dir))] + extras
+        body = graphs + [("Runtime, convergence and errors", runtime_section(ctx)),
+                         ("Run metadata", metadata_section(found, run_dir))] + extras
         index = out / "index.html"
         index.write_text(page(title or f"causalbench report: {run_dir.resolve().name}", body, note), encoding="utf-8")
         return index
@@ -433,9 +314,9 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     ]
     if comparison is not None:
         body.append(("Against the paper", _paper_section(ctx, comparison)))
-    body += graphs + [("Artefact checks: sortability", _artefact_section(ctx, sortability)),
-             ("Runtime, convergence and errors", _runtime_section(ctx)),
-             ("Run metadata", _metadata_section(found, run_dir))]
+    body += graphs + [("Artefact checks: sortability", artefact_section(ctx, sortability)),
+             ("Runtime, convergence and errors", runtime_section(ctx)),
+             ("Run metadata", metadata_section(found, run_dir))]
     body += extras
     lines = key_findings(found, ctx.summary, every, targets, comparison, sortability, ctx.compared,
                          _main_learner(ctx.summary, chosen), finding_lines(ranked))

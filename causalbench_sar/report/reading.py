@@ -15,8 +15,9 @@ import pandas as pd
 from .. import fitting, metrics, orientation, runs
 from ..curves import KEYS, per_dataset, samples_to_target, summarise
 from ..errors import InputError
-from .labels import SORTABILITY, SORTABILITY_WARN, label, universe_of
+from .labels import CURVE_METRICS, SORTABILITY, SORTABILITY_WARN, label, universe_of
 from .page import fmt
+from .ranking import class_panel
 
 
 @dataclass
@@ -83,6 +84,28 @@ def collect(run_dir: str | os.PathLike[str], *, min_success: int | None = None) 
     curves = pd.concat(curve_parts, ignore_index=True) if curve_parts else rows
     scale = pd.concat(scales, ignore_index=True) if scales else pd.DataFrame(columns=SCALE_COLUMNS)
     return Runs(rows, curves, scale, manifests)
+
+
+@dataclass
+class Context:
+    """What every section reads: the run, its summary, its per-dataset scores (for the paired
+    comparisons), the paper's numbers (or None), where the figures go, and the minimum of fitted
+    datasets a point needs."""
+
+    found: Runs
+    summary: pd.DataFrame
+    datasets: pd.DataFrame
+    paper: dict[str, Any] | None
+    out: Path
+    min_success: int | None
+
+    @property
+    def compared(self) -> list[str]:
+        """The metrics the report compares: the corrected ones, the CPDAG-to-CPDAG SHD where a
+        learner returns no DAG, and, in paper mode, the paper's."""
+        names = list(CURVE_METRICS) + (["cpdag_shd"] if class_panel(self.summary) else []) + (
+            [self.paper["shd_metric"], self.paper["precision_metric"]] if self.paper else [])
+        return [m for m in dict.fromkeys(names) if m in set(self.summary["metric"])]
 
 
 
