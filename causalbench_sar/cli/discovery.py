@@ -191,6 +191,9 @@ def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
     target = out_dir or run_dir / "report"
     _report_folder(target, own=out_dir is None)
     manifest = runs.read_manifest(run_dir) if (run_dir / runs.MANIFEST).exists() else {}
+    if kwargs.get("diff") and manifest.get("kind") in (*RL_KINDS, "active"):
+        raise InputError(f"--diff: {run_dir} is a {manifest['kind']} run; only sweeps' reports (curve, scale, "
+                         "reproduce discovery) draw learned graphs")
     if manifest.get("kind") in RL_KINDS:
         from ..report import tie as tie_report
 
@@ -219,9 +222,13 @@ def report_cmd(run_dir: Path = typer.Argument(..., help="A run directory."),
                out_dir: Optional[Path] = typer.Option(None, "--out", help="Report folder: new, empty, or one a "
                                                       "report wrote before (default: RUN_DIR/report)."),
                min_datasets: MinDatasets = None,
+               diff: list[str] = typer.Option([], "--diff", help="UNIVERSE:LEARNER:N[:REPLICATE] (replicate 0 by "
+                                              "default): draw that fit's learned graph beside the truth; repeatable "
+                                              "or comma-separated. Default: per universe, the learner with the "
+                                              "lowest mean SHD at the largest n, replicate 0."),
                ) -> None:
     """Write index.html and PNG figures for a run."""
-    _report(run_dir, out_dir, min_success=min_datasets)
+    _report(run_dir, out_dir, min_success=min_datasets, **({"diff": diff} if diff else {}))
 
 
 def reproduce_discovery(run_dir: Path = typer.Option(Path("runs/reproduce-discovery"), "--run-dir",

@@ -13,6 +13,7 @@ import pandas as pd
 
 from .. import beats, curves
 from ..errors import InputError
+from .diff import diff_section, parse_cells, resolve
 from .diagnostics import artefact_section, metadata_section, runtime_section
 from .figures import curves_figure, scale_figure, targets_figure, twin_figure, verdicts_figure
 from .findings import key_findings, reading_guide
@@ -258,7 +259,7 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
                  paper: Mapping[str, Any] | bool | None = None,
                  scale: pd.DataFrame | Sequence[pd.DataFrame] | None = None,
                  sections: Sequence[tuple[str, str | os.PathLike[str]]] = (),
-                 min_success: int | None = None) -> Path:
+                 min_success: int | None = None, diff: Sequence[str] = ()) -> Path:
     """Write ``out_dir/index.html`` and its PNG figures for the run(s) in ``run_dir``; return the
     path of ``index.html``.
 
@@ -269,10 +270,15 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     ``sections``: extra ``(title, html)`` sections, or ``(title, path to a PNG)`` to embed.
     ``min_success``: the fewest successfully fitted datasets a point needs to count for first n and
     stable n (and to be drawn filled); None means every dataset of the point.
+    ``diff``: the cells to draw beside their truth (``UNIVERSE:LEARNER:N[:REPLICATE]``, ``report.diff``);
+    empty: one per universe by its default rule. A cell the run does not hold is an InputError,
+    raised before anything is written.
     """
     run_dir, out = Path(run_dir), Path(out_dir)
     found = collect(run_dir, min_success=min_success)
     every_row, unscored = found.rows, truthless(found.rows)  # universes without a truth: no scores
+    cells = parse_cells(diff)
+    resolve(every_row, cells, run_dir)  # a --diff cell the run lacks: one line, before anything is written
     if unscored:
         found = replace(found, rows=found.rows[~of_universes(found.rows, unscored)],
                         curves=found.curves[~of_universes(found.curves, unscored)])
@@ -283,7 +289,8 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
     if found.rows.empty:  # nothing to score: graphs, times and the metadata
         out.mkdir(parents=True, exist_ok=True)
         ctx = Context(replace(found, rows=every_row), pd.DataFrame(), pd.DataFrame(), None, out, min_success)
-        body = graphs + [("Runtime, convergence and errors", runtime_section(ctx)),
+        body = graphs + [("Learned graph against the truth", diff_section(every_row, cells, out, run_dir)),
+                         ("Runtime, convergence and errors", runtime_section(ctx)),
                          ("Run metadata", metadata_section(found, run_dir))] + extras
         index = out / "index.html"
         index.write_text(page(title or f"causalbench report: {run_dir.resolve().name}", body, note), encoding="utf-8")
@@ -308,6 +315,7 @@ def write_report(run_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str
         *([("Learner ranking, like for like", ranking_section(ranked))] if ranked else []),
         ("Learners against baselines", _baselines_section(ctx, verdicts, every)),
         ("SHD and precision against samples", _curves_section(ctx)),
+        ("Learned graph against the truth", diff_section(every_row, cells, out, run_dir, found.curves)),
         ("The paper's view (twin axes)", _twin_section(ctx)),
         ("Samples to target", targets_html),
         ("Variable count (Fig 8)", _scale_section(ctx)),
