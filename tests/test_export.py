@@ -149,3 +149,23 @@ def test_report_draws_the_chosen_diff_and_refuses_a_cell_not_in_the_run(curve_ru
     assert f"{UNIVERSE}:pc:1:0: no diff plot, the fit failed" in html
     res = run_cli("report", str(curve_run), "--out", str(tmp_path / "cli"), "--diff", f"{UNIVERSE}:nope:40")
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "no such cell" in res.stderr
+
+
+def test_a_universe_without_a_truth_exports_nan_orientation_and_gets_no_diff_plot(tmp_path):
+    from causalbench_sar import report
+
+    rng = np.random.default_rng(3)
+    pd.DataFrame(rng.normal(size=(30, 3)), columns=["a", "b", "c"]).to_csv(tmp_path / "data.csv", index=False)
+    (tmp_path / "u.toml").write_text('name = "mine"\ndescription = "no truth"\nfamily = "dataset"\n[params]\n'
+                                     'data = "data.csv"\n')
+    spec = sweep.SweepSpec(universes=[(str(tmp_path / "u.toml"), {})], learners=[("random", {})], samples=[20],
+                           datasets=2)
+    sweep.run(spec, tmp_path / "run", backend="serial", progress=False)
+    df = export.table(tmp_path / "run", graphs=True)
+    assert df[list(orientation.ORIENTATION)].isna().all().all() and (df["edges"] != "").all()
+    universe = df["universe"].iloc[0]
+    text = report.write_report(tmp_path / "run", tmp_path / "rep", diff=[f"{universe}:random:20"]).read_text()
+    assert f"{universe}:random:20:0: no diff plot, the universe has no truth" in text
+    text = report.write_report(tmp_path / "run", tmp_path / "rep2").read_text()
+    assert f"{universe}: no diff plot, no fit in it has a score against a truth" in text
+    assert not list((tmp_path / "rep").glob("diff-*.png")) + list((tmp_path / "rep2").glob("diff-*.png"))

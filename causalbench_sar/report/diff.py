@@ -157,8 +157,8 @@ def diff_figure(truth: np.ndarray, learned: np.ndarray, names: Sequence[str], ti
 def default_cells(rows: pd.DataFrame) -> list[Cell]:
     """One cell per universe (the module docstring's rule): the non-baseline learner with the lowest
     mean ``shd`` at the largest n with a fitted dataset, replicate 0."""
-    ok = rows[(rows["error"] == "") & rows["shd"].notna()] if "shd" in rows else rows.iloc[:0]
-    ok = ok[~ok["learner"].map(is_baseline)]
+    scored = (rows["error"] == "") & rows["shd"].notna() if "shd" in rows else pd.Series(False, index=rows.index)
+    ok = rows.loc[scored & ~rows["learner"].map(is_baseline).astype(bool)]
     order = {L: k for k, L in enumerate(learner_order(label(rows)))}
     cells = []
     for u, g in ok.groupby("universe", sort=False):
