@@ -17,8 +17,8 @@ Modules, by concern: ``page`` (the HTML template, shared with the RL report, and
 visible words), ``labels`` (names, baselines, metric groups), ``reading`` (a run's rows and
 summaries), ``tables`` (learners against baselines, samples to target), ``figures``, ``paper``
 (the paper's numbers beside ours), ``findings`` (the key findings and the one explanation of
-the terms), ``diagnostics`` (sortability, runtime and metadata sections) and ``discovery`` (the
-other sections and ``write_report``). The names below are the
+the terms), ``diagnostics`` (sortability, runtime and metadata sections), ``diff`` (a fit's learned
+graph beside the truth) and ``discovery`` (the other sections and ``write_report``). The names below are the
 package's interface. Its two siblings, each imported on its own: ``tie`` (the RL collections'
 report, ``report.tie.write_report``; it loads the RL stack) and ``active`` (an active run's
 pushes needed and report, ``report.active.write_report``).

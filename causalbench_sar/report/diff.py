@@ -32,7 +32,7 @@ from matplotlib.lines import Line2D
 from .. import stability
 from ..errors import InputError
 from .labels import is_baseline, label, learner_order, universe_of
-from .page import embed, p, slug
+from .page import details, embed, p, slug
 
 KINDS = ("correct", "reversed", "extra", "undirected", "missing")
 MARKS = {  # kind: (colour, line style, legend text); colour-blind safe, and told apart by style too
@@ -204,7 +204,8 @@ def diff_section(rows: pd.DataFrame, chosen: Sequence[Cell], out: Path, run_dir:
            "extra edge; a true edge whose pair the learner did not join is missing (dashed, in both panels). "
            + ("Chosen with --diff." if chosen else "Chosen per universe: the learner with the lowest mean SHD at "
               "the largest n, replicate 0; choose others with report --diff UNIVERSE:LEARNER:N[:REPLICATE]."))
-    parts = [p(how)]
+    parts = [p("A fit's learned graph (right) beside its universe's true DAG (left): missing, extra, reversed and "
+               "undirected edges marked."), details("How the edges are marked and the fits chosen", p(how))]
     if not chosen:
         parts += [p(f"{u}: no diff plot, no fit in it has a score against a truth (a universe without a truth, or "
                     "every fit failed).", "note")
