@@ -34,11 +34,15 @@ def _comparable(df: pd.DataFrame) -> pd.DataFrame:
 
 @pytest.mark.parametrize("fmt", sorted(export.FORMATS))
 def test_an_export_reads_back_as_runs_load(curve_run, tmp_path, fmt):
-    path, written = export.write(curve_run, tmp_path / f"rows.{fmt}", fmt=fmt)
-    back = _comparable(export.read(path))
-    loaded = _comparable(runs.load(curve_run).drop(columns="edges"))
+    path, written = export.write(curve_run, tmp_path / f"rows.{fmt}", fmt=fmt, graphs=True)
+    back = _comparable(export.read(path)).drop(columns="nodes")
+    loaded = _comparable(runs.load(curve_run))
+    loaded["edges"] = loaded["edges"].fillna("")  # a failed fit's graph: "" in the export
+    assert len(written) == len(loaded) == len(back)
     assert list(back.columns[:2]) == ["store", "store_kind"] and set(back["store_kind"]) == {"curve"}
     assert list(back.columns[2:]) == list(loaded.columns)
+    assert list(export.read(export.write(curve_run, tmp_path / f"plain.{fmt}", fmt=fmt)[0]).columns[2:]) == [
+        c for c in loaded.columns if c != "edges"]  # the graphs only with --graphs
     failed = loaded["error"] != ""
     assert failed.any() and loaded.loc[failed, "shd"].isna().all()  # the NaNs to preserve are there
     pd.testing.assert_frame_equal(back.drop(columns=["store", "store_kind"]), loaded, check_dtype=False)

@@ -24,6 +24,7 @@ NS = range(1, 6)
 REPS = 3
 N1_ERROR = "InputError: X: 1 row(s); at least 2 are needed <&>"
 SECTIONS = ("Key findings", "How to read this report", "Learners against baselines", "SHD and precision against samples",
+            "Learned graph against the truth",
             "The paper&#x27;s view (twin axes)", "Samples to target", "Variable count (Fig 8)",
             "Artefact checks: sortability", "Runtime, convergence and errors", "Run metadata")
 FIGURES = len(UNIVERSES) + 5  # curves per universe, baselines, paper view, targets, runtime, the first screen's
@@ -642,6 +643,8 @@ def test_report_of_a_tiny_real_sweep(tmp_path):
     index = report.write_report(tmp_path / "run", tmp_path / "out")
     text = index.read_text(encoding="utf-8")
     assert re.findall(r"<h2>(.*?)</h2>", text) == list(SECTIONS)
-    assert len(embedded(text)) == len(list(index.parent.glob("*.png"))) == FIGURES
+    diffs = len(UNIVERSES)  # a real sweep stores its graphs: one diff plot per universe
+    assert len(embedded(text)) == len(list(index.parent.glob("*.png"))) == FIGURES + diffs
+    assert len(list(index.parent.glob("diff-*.png"))) == diffs
     assert f"Learners, then baselines: {main}, empty, random." in text
     assert json.dumps(int(rows["n"].max())) in text
