@@ -179,11 +179,12 @@ def resolve(rows: pd.DataFrame, cells: Sequence[Cell], run_dir: Path) -> list[pd
         hit = rows[(rows["universe"] == cell.universe) & (rows["learner"] == cell.learner) & (rows["n"] == cell.n)
                    & (rows["replicate"] == cell.replicate) & (rows["restart"] == 0)]
         if not len(hit):
-            what = (f"universes {sorted(set(rows['universe']))}" if cell.universe not in set(rows["universe"]) else
-                    f"learners {sorted(set(rows.loc[rows['universe'] == cell.universe, 'learner']))}"
-                    if cell.learner not in set(rows["learner"]) else
-                    f"n {sorted(set(rows.loc[rows['learner'] == cell.learner, 'n'].astype(int)))} and replicates "
-                    f"0-{int(rows['replicate'].max())}")
+            mine = rows["universe"] == cell.universe
+            same = mine & (rows["learner"] == cell.learner)
+            what = (f"universes {sorted(set(rows['universe']))}" if not mine.any() else
+                    f"learners {sorted(set(rows.loc[mine, 'learner']))} there" if not same.any() else
+                    f"n {sorted(set(rows.loc[same, 'n'].astype(int)))} and replicates "
+                    f"0-{int(rows.loc[same, 'replicate'].max())} there")
             raise InputError(f"--diff {cell}: no such cell in {run_dir} (it has {what})")
         found.append(hit.iloc[0])
     return found
