@@ -192,7 +192,7 @@ def _report(run_dir: Path, out_dir: Optional[Path], **kwargs: Any) -> Path:
     _report_folder(target, own=out_dir is None)
     manifest = runs.read_manifest(run_dir) if (run_dir / runs.MANIFEST).exists() else {}
     if kwargs.get("diff") and manifest.get("kind") in (*RL_KINDS, "active"):
-        raise InputError(f"--diff: {run_dir} is a {manifest['kind']} run; only sweeps' reports (curve, scale, "
+        raise InputError(f"--diff: {run_dir} is a run of kind {manifest['kind']}; only sweeps' reports (curve, scale, "
                          "reproduce discovery) draw learned graphs")
     if manifest.get("kind") in RL_KINDS:
         from ..report import tie as tie_report
