@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import re
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -15,22 +14,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from support import ROOT, run_cli
+from support import ROOT, run_cli, stored
 from test_cli_errors import one_line_error
 
 # 4,000 cells: enough that a quiet machine is still mid-sweep when the signal lands (1,600 ended first)
 CURVE = ["curve", "-u", "paper-3var-two-parents", "-l", "notears-linear", "--samples", "5:1000:5",
          "--datasets", "20", "-j", "2", "--no-report"]
 CELLS = 4000
-
-
-def stored(run_dir) -> int:
-    """How many cells the run's store holds now (0 before it exists)."""
-    try:
-        with sqlite3.connect(f"file:{run_dir / 'results.sqlite'}?mode=ro", uri=True, timeout=5) as con:
-            return con.execute("SELECT COUNT(*) FROM results").fetchone()[0]
-    except sqlite3.Error:
-        return 0
 
 
 def test_ctrl_c_mid_curve_is_one_line_and_the_same_command_resumes(tmp_path):

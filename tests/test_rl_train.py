@@ -6,7 +6,6 @@ import json
 import os
 import re
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -25,7 +24,7 @@ from causalbench_sar.rl.agents import spec as spec_
 from causalbench_sar.rl.studies import analysis, tie
 from causalbench_sar.rl.world.observe import grid_channels
 from causalbench_sar.rl.world.vec_env import SearchAndRescueVecEnv
-from support import ROOT, run_cli
+from support import ROOT, run_cli, stored
 
 TINY = dict(universe="paper-2var-connected", objects=6, envs=8, eval_every=1600, eval_episodes=4, max_steps=200)
 CURVE = ["timesteps", "mgr", "mtt", "mmi", "mii"]
@@ -169,15 +168,6 @@ def test_ctrl_c_in_an_rl_run_is_one_line_and_the_same_command_resumes(tmp_path):
     pd.testing.assert_frame_equal(curve[CURVE].iloc[:len(kept)], kept[CURVE])  # resumed, not started again
     assert curve["timesteps"].iloc[-1] >= 16000
     assert len(runs.read_manifest(run_dir)["history"]) == 2
-
-
-def stored(run_dir) -> int:
-    """How many rows the run's store holds now (0 before it exists)."""
-    try:
-        with sqlite3.connect(f"file:{run_dir / runs.RESULTS}?mode=ro", uri=True, timeout=5) as con:
-            return con.execute("SELECT COUNT(*) FROM results").fetchone()[0]
-    except sqlite3.Error:
-        return 0
 
 
 @pytest.mark.slow
