@@ -648,3 +648,14 @@ def test_report_of_a_tiny_real_sweep(tmp_path):
     assert len(list(index.parent.glob("diff-*.png"))) == diffs
     assert f"Learners, then baselines: {main}, empty, random." in text
     assert json.dumps(int(rows["n"].max())) in text
+
+
+def test_the_first_screen_draws_a_learner_scored_on_its_metric(tmp_path):
+    """A CPDAG learner (scored on the CPDAG only: no DAG shd) seen first is not the first screen's
+    learner, whose figure would then hold the empty graph alone; the next learner with shd is."""
+    rows = [r for r in curve_rows() if r["learner"] != "random"]
+    cpdag = [{**r, "learner": "ges", "cell": r["cell"].replace("notears-lasso", "ges"), "shd": np.nan,
+              "precision": np.nan} for r in rows if r["learner"] == "notears-lasso"]
+    index = report.write_report(write_run(tmp_path / "run", "curve", cpdag + rows), tmp_path / "r")
+    first = re.search(r'<section id="key-findings".*?</figure>', index.read_text(encoding="utf-8"), re.S).group(0)
+    assert "for notears-lasso in" in first and "for ges in" not in first

@@ -29,8 +29,13 @@ from .tables import (TARGET, baseline_table, empty_notes, targets_tables,
                      versus_every_baseline)
 
 
-def _main_learner(summary: pd.DataFrame, paper: Mapping[str, Any] | None) -> str:
+def _main_learner(summary: pd.DataFrame, paper: Mapping[str, Any] | None, metric: str | None = None) -> str:
+    """The learner the report leads with: the paper's (with ``paper``), else the first in the report's
+    order; with ``metric``, only among learners scored on it (a CPDAG learner has no DAG ``shd``)."""
     order = learner_order(summary)
+    if metric is not None:
+        scored = set(summary.loc[(summary["metric"] == metric) & summary["mean"].notna(), "L"])
+        order = [L for L in order if L in scored] or order
     if paper is not None:
         named = [L for L in order if L.split(" ")[0] == paper["learner"]]
         if named:
@@ -126,7 +131,7 @@ def _twin_section(ctx: Context) -> str:
     shd, prec = (paper["shd_metric"], paper["precision_metric"]) if paper else CURVE_METRICS
     if not {shd, prec} <= set(summary["metric"]):
         return p(f"This run has no {shd} or {prec} values to draw.")
-    learner = _main_learner(summary, paper)
+    learner = _main_learner(summary, paper, shd)
     panels = _paper_panels(summary)
     keyed = summary[["U", "universe", "universe_params"]].drop_duplicates()
     variables = {U: variables_of(u, up) for U, u, up in keyed.itertuples(index=False)}
@@ -148,7 +153,7 @@ def _first_screen(ctx: Context, findings: str) -> str:
     shd, prec = (paper["shd_metric"], paper["precision_metric"]) if paper else CURVE_METRICS
     if not {shd, prec} <= set(summary["metric"]):
         return findings
-    learner, U = _main_learner(summary, paper), _paper_panels(summary)[0]
+    learner, U = _main_learner(summary, paper, shd), _paper_panels(summary)[0]
     keyed = summary[["U", "universe", "universe_params"]].drop_duplicates()
     variables = {V: variables_of(u, up) for V, u, up in keyed.itertuples(index=False)}
     fig = twin_figure(summary, [U], learner, shd, prec, paper, variables, min_success=ctx.min_success)
