@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from causalbench_sar import active, runs
+from causalbench_sar import runs
 from causalbench_sar.errors import InputError
 from causalbench_sar.rl.agents import train
 from causalbench_sar.rl.agents import spec as spec_

@@ -108,7 +108,7 @@ def test_the_online_belief_channel_is_the_exact_posterior_of_the_episode_s_pushe
 
 def test_the_oracle_sees_the_episode_s_rule():
     venv = SearchAndRescueVecEnv(16, **SITES, site_flip=0.05, episode_belief="truth")
-    obs = venv.reset(seed=2)
+    venv.reset(seed=2)
     s, family = venv.batch.state, venv.cfg.family
     p = family.p[s.rule[:, None], venv.cfg.pool.types[s.rows]]
     assert np.allclose(s.views[:, 6:, -1], p)

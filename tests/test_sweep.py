@@ -269,7 +269,7 @@ def test_run_tasks_backends_and_errors():
 
 @pytest.mark.slow
 def test_same_results_for_every_backend_and_worker_count(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("distributed")
     spec = small(learners=[("notears-lasso", {**PAPER, "max_iter": 10}), ("random", {})], samples=[4, 8],
                  datasets=2, batch=2, sortnregress=True)
     serial = sweep.run(spec, tmp_path / "serial", backend="serial", progress=False)

@@ -27,7 +27,6 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -162,7 +161,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     entropy of the target's parent sets and the probability of the MAP set, and the object pushed
     (a pure function of the task)."""
     w = world(task.universe, task.universe_params, task.target)
-    u, truth, p_true = w.universe, w.truth, w.p_true
+    u, truth = w.universe, w.truth
     post = Posterior([u.levels[c] for c in u.observed], u.observed.index(task.target), task.ess)
     rng = data.rng(data.cell_seed(task.root, "active-strategy", *universes.stream_keys(task.universe,
                                   task.universe_params), task.strategy, task.replicate))

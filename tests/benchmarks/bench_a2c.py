@@ -31,7 +31,6 @@ import time
 from typing import Any
 
 import numpy as np
-import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import A2C
