@@ -2,6 +2,10 @@
 forbidden edges, and one-line errors."""
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -39,11 +43,26 @@ def test_hc_is_pgmpys_search_on_the_same_data_whatever_the_column_order():
     u = universes.get("asia")
     df = u.sample(2000, 3)[["xray", "asia", "dysp", "smoke", "tub", "bronc", "lung", "either"]]
     ours = learners.get("hc", score="bdeu", equivalent_sample_size=5.0, levels=u.levels).fit(df)
-    states = {c: [0, 1] for c in df.columns}
-    frame = pd.DataFrame({c: pd.Categorical(df[c], categories=states[c]) for c in df.columns})
+    # pgmpy named by position, as hc names its nodes: with str names its search follows the
+    # process's hash seed (it iterates sets of nodes), so there would be no one graph to match
+    states = {j: [0, 1] for j in range(df.shape[1])}
+    frame = pd.DataFrame({j: pd.Categorical(df.iloc[:, j], categories=states[j]) for j in range(df.shape[1])})
     theirs = HillClimbSearch(scoring_method=BDeu(frame, equivalent_sample_size=5.0, state_names=states),
                              return_type="pdag", show_progress=False).fit(frame)
-    assert ours.adjacency_.tolist() == theirs.adjacency_matrix_.loc[list(df.columns), list(df.columns)].to_numpy().tolist()
+    assert ours.adjacency_.tolist() == theirs.adjacency_matrix_.loc[list(states), list(states)].to_numpy().tolist()
+    shuffled = learners.get("hc", score="bdeu", equivalent_sample_size=5.0, levels=u.levels).fit(df[df.columns[::-1]])
+    assert shuffled.adjacency_[::-1, ::-1].tolist() == ours.adjacency_.tolist()
+
+
+def test_hc_gives_the_same_graph_whatever_the_process_hash_seed():
+    """Hash seeds 0 and 4 gave asia's hc different graphs when its nodes were named by strings."""
+    code = ("from causalbench_sar import learners, universes; u = universes.get('asia'); "
+            "print(learners.get('hc', score='bdeu', equivalent_sample_size=5.0, levels=u.levels)"
+            ".fit(u.sample(2000, 3)[['xray', 'asia', 'dysp', 'smoke', 'tub', 'bronc', 'lung', 'either']])"
+            ".adjacency_.tolist())")
+    out = {subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONHASHSEED": seed},
+                          capture_output=True, text=True, check=True).stdout for seed in ("0", "4")}
+    assert len(out) == 1
 
 
 def test_standardised_codes_give_the_same_graph():
@@ -57,7 +76,7 @@ def test_declared_levels_count_a_level_the_data_never_show():
     hc = learners.get("hc", levels={"x": 3})
     arr, columns = hc._prepare(df)
     _, states = hc._frame(arr, np.arange(2))
-    assert states == {"X0": [0, 1, 2], "X1": [0, 1]}
+    assert states == {0: [0, 1, 2], 1: [0, 1]}
     with pytest.raises(InputError, match="hc: levels names 'z', not a column of"):
         learners.get("hc", levels={"z": 2}).fit(df)
 

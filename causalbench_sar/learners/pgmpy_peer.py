@@ -42,6 +42,12 @@ class HillClimb(_CausalLearnPeer):
 
     Forbidden edges go to pgmpy's ``ExpertKnowledge``; required edges need
     ``constraints=posthoc`` (added after the search, as for ges).
+
+    pgmpy's search iterates sets of nodes, so with str node names its ties break by the process's
+    hash seed (``PYTHONHASHSEED``): on asia at n = 2000, seeds 0 and 4 gave different graphs. The
+    discrete scores therefore name nodes by position (ints hash alike in every process). ``bic-g``
+    cannot: pgmpy's Gaussian score builds formulas from the names, so its ties may still follow
+    the hash seed.
     """
 
     name: ClassVar[str] = "hc"
@@ -83,9 +89,9 @@ class HillClimb(_CausalLearnPeer):
     def _frame(self, X: np.ndarray, columns: np.ndarray) -> tuple[pd.DataFrame, dict[str, list[int]] | None]:
         """The data as pgmpy takes it: categorical codes 0..r-1 per column under a discrete score,
         with r = max(declared levels, distinct values), and those state names; floats otherwise."""
-        names = [f"X{i}" for i in range(X.shape[1])]
-        if self.score not in DISCRETE_SCORES:
-            return pd.DataFrame(X, columns=names), None
+        if self.score not in DISCRETE_SCORES:  # pgmpy's Gaussian score writes formulas: it needs str names
+            return pd.DataFrame(X, columns=[f"X{i}" for i in range(X.shape[1])]), None
+        names = list(range(X.shape[1]))  # ints: pgmpy iterates sets of nodes, and str hashes vary by process
         frame, states = {}, {}
         for j, name in enumerate(names):
             values, codes = np.unique(X[:, j], return_inverse=True)
