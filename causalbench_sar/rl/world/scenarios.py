@@ -85,7 +85,9 @@ SCENARIOS: dict[str, Scenario] = {
          "push_history": True, "shift": ("colour",),
          "envs": 32, "a2c": {"n_steps": 16, "learning_rate": 1e-3}, "eval_every": 50_000,
          "eval_episodes": 256, "stop_after": 0},
-        tie_timesteps=500_000,
+        # target 0.85 by measurement: in the 10-seed study none of the 20 runs reached 0.9, and every one
+        # reached 0.85 (docs/rl.md)
+        tie_timesteps=500_000, target=0.85,
         tie=TieDefaults(samples=(4, 16, 64, 256), learners=("ges", "pc", "notears-linear", "sortnregress"))),
     "paper": Scenario("The paper's world and A2C: objects revealed by bumping, fixed room sides, free bumps, "
                       "features hidden from the policy.", "paper-2var-connected"),
