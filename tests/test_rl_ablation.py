@@ -142,6 +142,8 @@ def test_the_learning_time_reduction_is_not_estimated_from_mostly_censored_runs(
     rows = _rows([200, 500, 300, 700, 400], [310, 590, 410, np.nan, 505])
     line = checks.reduction_line(rows, "none")
     assert "fewer timesteps than none" in line and "over the 4 seeds where both reached it" in line
+    red, lo, hi, _ = analysis.time_reduction(rows, "oracle", "none")  # the interval is the reduction's own
+    assert f"'over 24.5%'): {100 * red:.1f}% (95% CI {100 * lo:.1f}% to {100 * hi:.1f}%): the oracle" in line
     assert "not testable" in checks.reduction_line(_rows([200, 300], [310, 400]), "none")
 
 

@@ -59,11 +59,11 @@ def reduction_line(rows: pd.DataFrame, base: str) -> str:
                 "their timesteps are not values, and an interval over the rest would be spuriously narrow.")
     red, lo, hi, seeds = analysis.time_reduction(rows, "oracle", base)
     blocked = analysis.untestable(seeds, (lo, hi))
-    return (f"Learning-time reduction (the paper's headline form, 'over 24.5%'): the oracle reaches MGR {target:g} in "
-            f"{abs(100 * red):.1f}% {'fewer' if red >= 0 else 'more'} timesteps than {base}"
+    return (f"Learning-time reduction (the paper's headline form, 'over 24.5%'): {100 * red:.1f}%"
             + (f" ({blocked})" if blocked else f" (95% CI {100 * lo:.1f}% to {100 * hi:.1f}%)")
-            + f", over the {seeds} seeds where both reached it; {int((~reached).sum())} of {len(reached)} runs "
-            "never did and are left out.")
+            + f": the oracle reaches MGR {target:g} in {abs(100 * red):.1f}% {'fewer' if red >= 0 else 'more'} "
+            f"timesteps than {base}, over the {seeds} seeds where both reached it; {int((~reached).sum())} of "
+            f"{len(reached)} runs never did and are left out.")
 
 
 def shift_line(rows: pd.DataFrame, base: str) -> str:
