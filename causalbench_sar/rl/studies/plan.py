@@ -1,17 +1,19 @@
 """Honest time estimates for a collection of RL runs: the plan measures its rate here and now.
 
 The cost of a run is CPU time, which the machine's load does not change: training timesteps
-over a training rate (timesteps per CPU second), plus its evaluations and, for an agent with a
-belief, its ablation (one evaluation per replaced belief), each an evaluation's CPU cost. The
-rates come from the collection's own stored runs of the same scenario, algorithm and agent
-(their ``cpu_seconds``: training with evaluation, and ``ablation_cpu_seconds``), else from a
-short calibration run made now (``calibrate``: ``CALIBRATION`` timesteps of training and one
-evaluation of the untrained policy on ``CALIBRATION_EPISODES`` episodes, scaled to the run's
-episodes and by ``TRAINED_EVALUATION``, what a trained policy's evaluation costs against an
-untrained one's). Wall time is CPU time over the share of a core a worker gets, measured during
-calibration as CPU seconds over wall seconds (it folds in the load beside us and our niceness),
-over the workers in parallel (at most the runs to do); the plan prints the load (1-minute
-average, ``os.getloadavg``) it was measured at.
+over a training rate (timesteps per CPU second), plus its evaluations (two a checkpoint under a
+shift) and, for an agent with a belief, its ablation (one evaluation per belief of
+``ablation.BELIEFS``). The rates come from the collection's own stored runs of the same scenario,
+algorithm and agent (their ``cpu_seconds``: training with evaluation, and
+``ablation_cpu_seconds``), else from a short calibration run made now (``calibrate``:
+``CALIBRATION`` timesteps of training and one evaluation of the untrained policy on the run's own
+episodes). A run's policy learns, so its evaluations cost less than the untrained one's; the
+ratios ``RUN_OVERHEAD``, ``TRAINED_EVALUATION`` and ``ABLATION_EVALUATION`` turn the calibration
+into a run's cost, and ``tests/benchmarks/rl_plan_costs.py`` measures them. Wall time is CPU time
+over the share of a core a worker gets, measured during calibration as CPU seconds over wall
+seconds (it folds in the load beside us and our niceness), over the workers in parallel (at most
+the runs to do); the plan prints the load (1-minute average, ``os.getloadavg``) it was measured
+at.
 """
 from __future__ import annotations
 
@@ -34,14 +36,23 @@ from ..agents import policy as policy_
 from ..agents import spec as spec_
 from ..agents import train as train_
 from ..world.vec_env import SearchAndRescueVecEnv
+from . import ablation as ablation_
 from .run import RunTask
 
-CALIBRATION = 2048
-CALIBRATION_EPISODES = 16
-TRAINED_EVALUATION = 0.6
-"""A trained policy's evaluation CPU over the untrained one's, averaged over a run: measured in
-sar-sites, 2.5 s against 4.9 s for 256 episodes at the end of training (the policy is asked only
-about running episodes), with the untrained cost at the start of the run."""
+CALIBRATION = 8192
+RUN_OVERHEAD = 1.13
+"""A run's CPU outside its evaluations (checkpoints, the store, the online mind's refits) over
+its timesteps at the calibrated training rate. Measured by ``tests/benchmarks/rl_plan_costs.py``
+(a 1-seed default ``tie``, twice on 2026-12-24 at load 0.5 to 1): 1.03 and 1.14 (oracle), 1.08
+and 1.24 (none), 1.12 and 1.27 (online); the median of the six."""
+TRAINED_EVALUATION = 0.5
+"""A run's mean evaluation CPU over the untrained policy's on the same episodes: the policy is
+asked only about running episodes, and a trained one ends them early. In those measurements
+0.44 and 0.45 (oracle), 0.59 and 0.52 (none), 0.49 and 0.54 (online), against 2.7 to 4.2 CPU s
+for the untrained policy on 256 episodes; the median."""
+ABLATION_EVALUATION = 0.3
+"""The trained policy's evaluation CPU in the ablation over the untrained one's: 0.27 and 0.37
+(oracle), 0.29 and 0.24 (online) in those measurements; the median, rounded."""
 
 
 @dataclass(frozen=True)
@@ -71,8 +82,9 @@ def _spec(options: Mapping[str, Any]) -> spec_.RLSpec:
 
 def calibrate(options: Mapping[str, Any]) -> Rate:
     """Measure the rate of a run with ``options`` here and now: time ``CALIBRATION`` timesteps of
-    training after a warm-up and one evaluation on ``CALIBRATION_EPISODES`` episodes, in CPU and
-    wall seconds."""
+    training after a warm-up and one evaluation of the untrained policy on the run's episodes, in
+    CPU and wall seconds, and scale them to a run by ``RUN_OVERHEAD``, ``TRAINED_EVALUATION``
+    and ``ABLATION_EVALUATION``."""
     spec = _spec(options)
     belief, _ = train_.build_belief(spec) if spec.agent != "learned" else (None, {})
     venv = SearchAndRescueVecEnv(spec.envs, belief=belief, **spec.env_options())
@@ -83,14 +95,22 @@ def calibrate(options: Mapping[str, Any]) -> Rate:
         wall, cpu = time.perf_counter(), time.process_time()
         model.learn(CALIBRATION, reset_num_timesteps=False)
         train_cpu = time.process_time() - cpu
-        batch = SearchAndRescueVecEnv(CALIBRATION_EPISODES, belief=belief, **spec.env_options()).batch
+        batch = SearchAndRescueVecEnv(spec.eval_episodes, belief=belief, **spec.env_options()).batch
         cpu_e = time.process_time()
-        evaluation_.evaluate(model, batch, [evaluation_.EVAL_SEED0 + i for i in range(CALIBRATION_EPISODES)])
+        evaluation_.evaluate(model, batch, [evaluation_.EVAL_SEED0 + i for i in range(spec.eval_episodes)])
         eval_cpu = time.process_time() - cpu_e
         share = (time.process_time() - cpu) / max(time.perf_counter() - wall, 1e-9)
-    per_eval = eval_cpu * spec.eval_episodes / CALIBRATION_EPISODES * TRAINED_EVALUATION
-    return Rate(CALIBRATION / max(train_cpu, 1e-9), per_eval, per_eval * (4 if spec.agent != "none" else 0),
-                min(share, 1.0), "calibrated")
+    return scaled(spec, CALIBRATION / max(train_cpu, 1e-9), eval_cpu, min(share, 1.0))
+
+
+def scaled(spec: spec_.RLSpec, timesteps_per_cpu: float, untrained_cpu: float, share: float) -> Rate:
+    """A run's rate from a calibration: the pure training rate over ``RUN_OVERHEAD``; an
+    evaluation costs ``TRAINED_EVALUATION`` times the untrained policy's ``untrained_cpu`` (twice
+    under a shift: the shifted world is evaluated too); the ablation ``ABLATION_EVALUATION`` times
+    it for each belief of ``ablation.BELIEFS``, for an agent with a belief."""
+    per_eval = untrained_cpu * TRAINED_EVALUATION * (2 if spec.shift else 1)
+    ablation_cpu = untrained_cpu * ABLATION_EVALUATION * len(ablation_.BELIEFS) if spec.agent != "none" else 0.0
+    return Rate(timesteps_per_cpu / RUN_OVERHEAD, per_eval, ablation_cpu, share, "calibrated")
 
 
 def stored_rate(rows: pd.DataFrame, options: Mapping[str, Any], share: float) -> Rate | None:
@@ -147,12 +167,12 @@ def plan_note(tasks: Sequence[RunTask], jobs: int | None, backend: str, stored: 
     stored by the collection's earlier runs ``rows``, over the measured share of a core and the
     parallel workers; a run folder with a checkpoint resumes from its last evaluation), the load
     it assumed, and how many runs are already stored (skipped)."""
-    workers = jobs or executor.default_jobs()
+    workers = 1 if backend == "serial" else jobs or executor.default_jobs()
     done = [_trained(t) for t in tasks]
     left = [max(0, t.options["timesteps"] - d) for t, d in zip(tasks, done)]
     wall, how = estimate([(t.options, d) for t, d in zip(tasks, done)],
                               pd.DataFrame() if rows is None else rows, workers)
-    where = "local worker(s)" if backend != "dask" else "Dask worker(s)"
+    where = {"serial": "worker (serial)", "dask": "Dask worker(s)"}.get(backend, "local worker(s)")
     resumed = sum(d > 0 for d in done)
     return (f"{len(tasks)} RL runs to do" + (f" ({resumed} resumed from a checkpoint)" if resumed else "")
             + f", {sum(left):,} timesteps in all; estimated {wall / 60:.0f} min on {workers} {where} ({how})"
