@@ -92,3 +92,10 @@ def test_outcome_figure_keeps_the_log_axis_where_runs_reached_it(tmp_path):
     figure(fig, tmp_path / "f.png")
     assert [ax.get_xscale() for ax in fig.axes] == ["log"] * 4 and not fig.axes[0].texts
     assert np.isfinite(fig.axes[0].get_ylim()).all()
+
+
+def test_the_no_signal_warning_names_a_few_runs_and_counts_the_rest():
+    from causalbench_sar.rl.studies import checks
+    cells = [f"oracle-s{k}" for k in range(checks.NAMED + 3)]
+    assert checks.named(cells) == ", ".join(cells[:checks.NAMED]) + " and 3 more"
+    assert checks.named(cells[:2]) == "oracle-s0, oracle-s1"

@@ -17,15 +17,25 @@ from . import analysis
 
 
 def signal_warning(rows: pd.DataFrame, episodes: int) -> str:
-    """The warning naming every run whose final MGR is within noise of its untrained policy's
-    (``analysis.no_signal``), or ""."""
+    """The warning counting the runs whose final MGR is within noise of their untrained policy's
+    (``analysis.no_signal``) and naming the first ``NAMED`` of them, or ""."""
     flat = analysis.no_signal(rows, episodes)
     if not len(flat):
         return ""
     return (f"Warning: {len(flat)} of {len(rows)} runs end within noise of their untrained policy (final MGR not "
             "significantly above the MGR at 0 timesteps, two-proportion z test at 95%): "
-            + ", ".join(flat["cell"].astype(str)) + ". Their outcomes say nothing about causal knowledge or "
+            + named(flat["cell"].astype(str).tolist()) + ". Their outcomes say nothing about causal knowledge or "
             "discovery quality, and every verdict below that uses them is void; train longer.")
+
+
+NAMED = 6
+"""How many runs a warning names before it counts the rest."""
+
+
+def named(cells: list[str]) -> str:
+    """The first ``NAMED`` cells, then how many more there are."""
+    more = len(cells) - NAMED
+    return ", ".join(cells[:NAMED]) + (f" and {more} more" if more > 0 else "")
 
 
 def value_line(rows: pd.DataFrame, a: str, base: str) -> str:

@@ -238,12 +238,6 @@ def _slug(learner: str) -> str:
     return re.sub(r"[^\w.+-]", "_", learners.plugins.short_name(learner))
 
 
-DEFAULT_LEARNER: LearnerSpec = ("ges", {})
-"""GES (causal-learn, BIC): on paper-3var-two-parents it finds the collider texture -> movability
-<- shape from about 8 rows (SHD 2 at n = 2 to 0 from n = 32), where the paper's notears-lasso
-(w_threshold 0.8) keeps SHD 2 up to n = 64 (README)."""
-
-
 def reproduce_rl(run_dir: str | Path, *, budget: str = "small", tables: Sequence[str] = ("I", "II", "III"),
                  seeds: int | None = None, timesteps: int | None = None, envs: int = 64, eval_every: int = 50_000,
                  eval_episodes: int = 32, options: Mapping[str, Any] | None = None, backend: str | None = None,
