@@ -8,7 +8,8 @@ new family is one entry here.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -137,7 +138,11 @@ FAMILIES: dict[str, Callable[[dict, str], dict]] = {
     "network": networks.family,
 }
 
-PATHS: dict[str, tuple[str, ...]] = {"dataset": datasets.PATHS}
-"""Per family, the parameters that name files; ``universes.build`` reads a relative one from the
-universe file's folder (the parameter keeps its text as written, so moving the folder keeps the
+PATHS: dict[str, Callable[[Mapping[str, Any]], tuple[str, ...]]] = {
+    "dataset": lambda params: datasets.PATHS,
+    "network": networks.file_params,
+}
+"""Per family, the parameters of ``params`` that name files (a network's ``network`` only when
+it is a file, not a shipped name); ``universes.build`` reads a relative one from the universe
+file's folder (the parameter keeps its text as written, so moving the folder keeps the
 universe's seeds)."""

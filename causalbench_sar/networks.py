@@ -31,6 +31,7 @@ import math
 import os
 import warnings
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -89,6 +90,13 @@ def shipped() -> dict[str, Path]:
             if path.name.endswith(suffix):
                 out[path.name[: -len(suffix)]] = path
     return out
+
+
+def file_params(params: Mapping[str, Any]) -> tuple[str, ...]:
+    """The parameters of a ``network`` universe that name a file (``families.PATHS``):
+    ``network`` when it ends in a suffix of ``SUFFIXES``, none for a shipped network's name."""
+    network = params.get("network")
+    return ("network",) if isinstance(network, str) and network.endswith(SUFFIXES) else ()
 
 
 def locate(network: Any, where: str) -> Path:

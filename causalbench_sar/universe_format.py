@@ -193,8 +193,9 @@ def file_params(family: str, params: dict[str, Any], folder: Path | None) -> dic
     it is read from: a relative one from ``folder`` (by default the working directory)."""
     from .families import PATHS
 
+    names = PATHS[family](params) if family in PATHS else ()
     return {k: str(Path(folder or ".") / Path(v).expanduser()) for k, v in params.items()
-            if k in PATHS.get(family, ()) and isinstance(v, str) and v}
+            if k in names and isinstance(v, str) and v}
 
 
 def build(raw: dict, params: dict[str, Any] | None = None, where: str = "universe",

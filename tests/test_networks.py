@@ -186,9 +186,21 @@ def test_a_universe_file_can_name_a_users_network(tmp_path):
     assert len(u.observed) == 5 and int(u.true_adjacency().sum()) == 4
 
 
+def test_a_relative_network_file_is_read_from_the_universe_files_folder(tmp_path, monkeypatch):
+    (tmp_path / "mine").mkdir()
+    shutil.copy(networks.shipped()["cancer"], tmp_path / "mine" / "cancer.bif.gz")
+    path = tmp_path / "mine" / "mine.toml"
+    path.write_text('name = "mine"\ndescription = "d"\nfamily = "network"\n\n[params]\nnetwork = "cancer.bif.gz"\n')
+    monkeypatch.chdir(tmp_path)  # not the universe file's folder
+    u = universes.get(str(path))
+    assert len(u.observed) == 5 and int(u.true_adjacency().sum()) == 4
+    # the file's bytes, not its path, key the streams, as for a dataset
+    assert universes.stream_keys(str(path), {"network": "cancer.bif.gz"})[1]["network"].startswith("sha256:")
+
+
 @pytest.mark.parametrize("network, message", [
     ("nope", "unknown network 'nope'; expected one of"),
-    ("missing.bif", "parameter network 'missing.bif': no such file"),
+    ("missing.bif", r"parameter network '\S*missing.bif': no such file"),
 ])
 def test_unknown_networks_are_one_line_errors(network, message):
     with pytest.raises(InputError, match=message) as err:
